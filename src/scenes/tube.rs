@@ -146,7 +146,9 @@ pub fn build(config: &RunConfig, gamma: f64, left: Side, right: Side) -> Initial
     );
     p.id = (0..p.x.len() as u64).collect();
     let x_lo = -0.5 - l.wall_layers_left as f64 * l.dx_left;
-    let x_hi = 0.5 + l.wall_layers_right as f64 * l.dx_right;
+    // The right lattice ends where its layers do, at 0.5 only when they tile it (in 1D
+    // when the resolution is a multiple of 8).
+    let x_hi = (nr + wr) as f64 * l.dx_right;
     InitialConditions {
         dim: l.dim,
         domain: Domain {
@@ -163,6 +165,29 @@ mod tests {
     use super::*;
     use crate::engine::kernel;
     use crate::spec::{default_hfact, KernelKind};
+
+    /// The domain's x range holds every particle, walls included, and ends within half a
+    /// layer of the outermost ones, whether or not the layers tile [0, 0.5].
+    #[test]
+    fn the_domain_encloses_the_walls_at_any_resolution() {
+        let side = Side { rho: 1.0, p: 1.0 };
+        for (dim, res) in [(1, 64), (1, 100), (1, 203), (2, 37), (3, 20)] {
+            let mut c = crate::scenes::test_config("sod", dim);
+            c.resolution = res;
+            let ic = build(&c, 1.4, side, side);
+            let xs = ic.particles.x.iter().map(|x| x[0]);
+            let lo = xs.clone().fold(f64::INFINITY, f64::min);
+            let hi = xs.fold(f64::NEG_INFINITY, f64::max);
+            let l = layout(&c);
+            let (d_lo, d_hi) = (lo - ic.domain.lo[0], ic.domain.hi[0] - hi);
+            let within = |gap: f64, dx: f64| (gap - 0.5 * dx).abs() < 1e-12;
+            assert!(within(d_lo, l.dx_left), "{dim}D res {res}: x_lo gap {d_lo}");
+            assert!(
+                within(d_hi, l.dx_right),
+                "{dim}D res {res}: x_hi gap {d_hi}"
+            );
+        }
+    }
 
     #[test]
     fn walls_are_two_kernel_supports_thick_on_both_sides() {
