@@ -147,7 +147,7 @@ pub fn build(config: &RunConfig, gamma: f64, left: Side, right: Side) -> Initial
     p.id = (0..p.x.len() as u64).collect();
     let x_lo = -0.5 - l.wall_layers_left as f64 * l.dx_left;
     // The right lattice ends where its layers do, at 0.5 only when they tile it (in 1D
-    // when the resolution is a multiple of 8).
+    // when the resolution is a multiple of 8, in 2D when it is even).
     let x_hi = (nr + wr) as f64 * l.dx_right;
     InitialConditions {
         dim: l.dim,
