@@ -1,16 +1,15 @@
-//! Lattices of particles: cubic and close-packed, built layer by layer along x so that
-//! equal-mass particles make a density contrast by their spacing (Sod), or fill a
-//! periodic box uniformly.
+//! Lattices of particles: close-packed, built layer by layer along x so that equal-mass
+//! particles make a density contrast by their spacing (Sod), or fill a periodic box
+//! uniformly; and cubic boxes.
 
 use std::f64::consts::PI;
 
 use crate::spec::{RunConfig, SpecError};
 
-/// How particles sit in the cross-section (y, z) of one x-layer.
+/// How particles sit in the cross-section (y, z) of one x-layer. In 1D a layer is one
+/// particle and either packing gives the same evenly spaced row.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Packing {
-    /// Layers aligned: a cubic (square in 2D) lattice.
-    Cubic,
     /// Alternate layers shifted: triangular in 2D, hexagonal close-packed (ABAB) in 3D, with
     /// the close-packed planes across x (x is the stacking direction).
     ClosePacked,
@@ -31,7 +30,6 @@ pub fn cross_section_size(dim: u8, packing: Packing, n: usize, d: f64) -> [f64; 
         (1, _) => [0.0, 0.0],
         (2, Packing::ClosePackedRows) => [n as f64 * row, 0.0],
         (2, _) => [n as f64 * d, 0.0],
-        (_, Packing::Cubic) => [n as f64 * d, n as f64 * d],
         (_, Packing::ClosePacked) => [n as f64 * d, n as f64 * row],
         // n rows of spacing row in y, n hcp planes of spacing sqrt(2/3) d in z.
         (_, Packing::ClosePackedRows) => [n as f64 * row, n as f64 * d * (2.0f64 / 3.0).sqrt()],
@@ -41,7 +39,7 @@ pub fn cross_section_size(dim: u8, packing: Packing, n: usize, d: f64) -> [f64; 
 /// Spacing between x-layers for in-plane spacing `d`.
 pub fn layer_spacing(dim: u8, packing: Packing, d: f64) -> f64 {
     match (dim, packing) {
-        (_, Packing::Cubic) | (1, _) => d,
+        (1, _) => d,
         (_, Packing::ClosePackedRows) => d / 2.0,
         (2, Packing::ClosePacked) => row_spacing(d),
         (_, Packing::ClosePacked) => plane_spacing(d),
@@ -55,7 +53,8 @@ pub fn layer_points(dim: u8, packing: Packing, n: usize, d: f64, layer: i64) -> 
     if packing == Packing::ClosePackedRows && dim >= 2 {
         return row_points(dim, n, d, parity);
     }
-    let odd = parity == 1 && packing == Packing::ClosePacked;
+    // Left here: a 1D layer (one particle), or `ClosePacked`, whose odd layers shift.
+    let odd = parity == 1;
     match dim {
         1 => vec![[0.0, 0.0]],
         2 => {
@@ -70,15 +69,13 @@ pub fn layer_points(dim: u8, packing: Packing, n: usize, d: f64, layer: i64) -> 
             let mut pts = Vec::with_capacity(n * n);
             for k in 0..n {
                 let (mut sy, mut sz) = (0.25, 0.25);
-                if packing == Packing::ClosePacked {
-                    // Triangular rows; the B layer over the centroids of the A triangles.
-                    if k % 2 == 1 {
-                        sy += 0.5;
-                    }
-                    if odd {
-                        sy += 0.5;
-                        sz += 1.0 / 3.0;
-                    }
+                // Triangular rows; the B layer over the centroids of the A triangles.
+                if k % 2 == 1 {
+                    sy += 0.5;
+                }
+                if odd {
+                    sy += 0.5;
+                    sz += 1.0 / 3.0;
                 }
                 for j in 0..n {
                     pts.push([(j as f64 + sy) * d, (k as f64 + sz) * row]);

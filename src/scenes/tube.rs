@@ -24,6 +24,10 @@ pub const DENSITY_RATIO: f64 = 8.0;
 /// Rows a side of the left lattice's cross-section (12 on the right).
 const SIDE_LEFT: usize = 24;
 
+/// Close-packed rows along x in 2D and 3D (see `Packing::ClosePackedRows`); in 1D a plain
+/// row.
+const PACKING: Packing = Packing::ClosePackedRows;
+
 /// The fluid state on one side of the interface (the walls take it too).
 #[derive(Debug, Clone, Copy)]
 pub struct Side {
@@ -33,7 +37,6 @@ pub struct Side {
 
 struct Layout {
     dim: u8,
-    packing: Packing,
     /// The nearest-neighbour (in-row) spacing on the left; the right lattice's rows are
     /// 2x further apart across x, and its x-layers `ratio` (2 in 3D, 4 in 2D) times.
     d_left: f64,
@@ -57,18 +60,18 @@ fn layout(config: &RunConfig) -> Layout {
     let d_left = 0.5 / n as f64;
     // The right lattice's x-layers are `ratio` times further apart: in 2D its 12 rows are
     // 2x further apart than the 24 on the left, so 4x along x; in 3D 2x in every direction.
-    let (packing, ratio) = match dim {
-        1 => (Packing::Cubic, DENSITY_RATIO),
-        2 => (Packing::ClosePackedRows, 4.0),
-        _ => (Packing::ClosePackedRows, 2.0),
+    let ratio = match dim {
+        1 => DENSITY_RATIO,
+        2 => 4.0,
+        _ => 2.0,
     };
     let (side_left, side_right) = if dim == 1 {
         (1, 1)
     } else {
         (SIDE_LEFT, SIDE_LEFT / 2)
     };
-    let per = |side: usize| lattice::layer_points(dim, packing, side, d_left, 0).len();
-    let dx_left = lattice::layer_spacing(dim, packing, d_left);
+    let per = |side: usize| lattice::layer_points(dim, PACKING, side, d_left, 0).len();
+    let dx_left = lattice::layer_spacing(dim, PACKING, d_left);
     let dx_right = ratio * dx_left;
     // Walls: enough layers to cover two kernel supports, h ~ hfact x the in-row spacing
     // along x, the largest spacing of each lattice: d on the left, `ratio` d on the right
@@ -81,7 +84,6 @@ fn layout(config: &RunConfig) -> Layout {
         d_left,
         dx_left,
         dx_right,
-        packing,
         layers_left: layers(dx_left),
         layers_right: layers(dx_right),
         wall_layers_left: wall(d_left, dx_left),
@@ -90,7 +92,7 @@ fn layout(config: &RunConfig) -> Layout {
         per_layer_right: per(side_right),
         side_left,
         side_right,
-        cross: lattice::cross_section_size(dim, packing, SIDE_LEFT, d_left),
+        cross: lattice::cross_section_size(dim, PACKING, SIDE_LEFT, d_left),
     }
 }
 
@@ -122,7 +124,7 @@ pub fn build(config: &RunConfig, gamma: f64, left: Side, right: Side) -> Initial
                         state: Side| {
         for layer in layers {
             let x = x0 + (layer as f64 + 0.5) * dx;
-            for yz in lattice::layer_points(l.dim, l.packing, side, d, layer) {
+            for yz in lattice::layer_points(l.dim, PACKING, side, d, layer) {
                 p.x.push([x, yz[0], yz[1]]);
                 p.v.push([0.0; 3]);
                 p.m.push(mass);
