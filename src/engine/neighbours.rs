@@ -270,10 +270,11 @@ impl<const D: usize> Scratch<D> {
         self.exact_wrap = image.is_none();
         for (k, cx) in self.cx.iter_mut().enumerate() {
             cx.clear();
-            cx.extend(self.cand.iter().map(|&b| {
-                let xb = x[b as usize][k];
-                image.as_ref().map_or(xb, |s| s.nearest(k, xb))
-            }));
+            let coordinate = |&b: &u32| x[b as usize][k];
+            match image.as_ref().filter(|s| s.wraps(k)) {
+                Some(s) => cx.extend(self.cand.iter().map(|b| s.nearest(k, coordinate(b)))),
+                None => cx.extend(self.cand.iter().map(coordinate)),
+            }
         }
         self.ch.clear();
         self.ch.extend(self.cand.iter().map(|&b| h[b as usize]));
@@ -308,19 +309,134 @@ impl<const D: usize> Scratch<D> {
                 }
             }
         }
-        // Branch-free compaction: every candidate is written, and the length advances
-        // only past the kept ones (a kept/dropped branch per candidate would be
-        // mispredicted about a third of the time).
-        let mut n = 0;
-        for ((&b, &hb), &r2) in self.cand.iter().zip(&self.ch).zip(&self.r2) {
-            // max(h_a, h_b) without f64::max's NaN handling, which h (finite, checked
-            // every step) never needs.
-            let rr = reach * if hb > ha { hb } else { ha };
-            self.kept[n] = b;
-            n += usize::from(r2 < rr * rr && b != a);
-        }
+        let n = compact(&self.cand, &self.ch, &self.r2, a, ha, reach, &mut self.kept);
         list.extend_from_slice(&self.kept[..n]);
     }
+}
+
+/// Writes to the front of `kept` every `cand[i]` with r2[i] < (reach max(h_a, ch[i]))^2
+/// and cand[i] != a, in candidate order, and returns how many; `kept` is as long as
+/// `cand`. Four candidates a step on AVX2, where the CPU has it (`compact_avx2`), the
+/// same list either way.
+#[inline(always)]
+fn compact(
+    cand: &[u32],
+    ch: &[f64],
+    r2: &[f64],
+    a: u32,
+    ha: f64,
+    reach: f64,
+    kept: &mut [u32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if simd::has_avx2() {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { compact_avx2(cand, ch, r2, a, ha, reach, kept) };
+    }
+    compact_from(0, 0, cand, ch, r2, a, ha, reach, kept)
+}
+
+/// `compact` one candidate at a time, from candidate `start` with `n` already kept.
+///
+/// Branch-free: every candidate is written, and the length advances only past the kept
+/// ones (a kept/dropped branch per candidate would be mispredicted about a third of the
+/// time).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn compact_from(
+    start: usize,
+    mut n: usize,
+    cand: &[u32],
+    ch: &[f64],
+    r2: &[f64],
+    a: u32,
+    ha: f64,
+    reach: f64,
+    kept: &mut [u32],
+) -> usize {
+    for ((&b, &hb), &r2) in cand[start..].iter().zip(&ch[start..]).zip(&r2[start..]) {
+        // max(h_a, h_b) without f64::max's NaN handling, which h (finite, checked every
+        // step) never needs.
+        let rr = reach * if hb > ha { hb } else { ha };
+        kept[n] = b;
+        n += usize::from(r2 < rr * rr && b != a);
+    }
+    n
+}
+
+/// Shuffles (for `_mm_shuffle_epi8`) that move the 32-bit lanes whose bit is set in the
+/// index to the front, in order; the lanes after them are don't-cares.
+#[cfg(target_arch = "x86_64")]
+const COMPRESS_LANES: [[u8; 16]; 16] = {
+    let mut table = [[0x80u8; 16]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let mut out = 0;
+        let mut lane = 0;
+        while lane < 4 {
+            if mask & (1 << lane) != 0 {
+                let mut byte = 0;
+                while byte < 4 {
+                    table[mask][4 * out + byte] = (4 * lane + byte) as u8;
+                    byte += 1;
+                }
+                out += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// `compact` four candidates a step: the reach test as four-lane compares, and the kept
+/// indices moved to the front of a vector by a table of shuffles, which is stored at the
+/// list's end (the lanes past the kept ones are overwritten by the next store). The
+/// compiler cannot vectorise the one-at-a-time loop, whose store address depends on the
+/// count before it. The same operations as `compact_from`: `_mm256_max_pd(hb, ha)` is
+/// `if hb > ha { hb } else { ha }` lane by lane, and an ordered `<` is false for NaN.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn compact_avx2(
+    cand: &[u32],
+    ch: &[f64],
+    r2: &[f64],
+    a: u32,
+    ha: f64,
+    reach: f64,
+    kept: &mut [u32],
+) -> usize {
+    use std::arch::x86_64::*;
+    let len = cand.len();
+    assert!(ch.len() == len && r2.len() == len && kept.len() >= len);
+    let (ha4, reach4) = (_mm256_set1_pd(ha), _mm256_set1_pd(reach));
+    let a4 = _mm_set1_epi32(a as i32);
+    let mut n = 0;
+    let mut i = 0;
+    while i + 4 <= len {
+        // SAFETY: i + 4 <= len bounds the loads; n <= i, so the store at n..n + 4 stays
+        // inside `kept`, which is at least len long.
+        unsafe {
+            let hb = _mm256_loadu_pd(ch.as_ptr().add(i));
+            let rr = _mm256_mul_pd(reach4, _mm256_max_pd(hb, ha4));
+            let near = _mm256_cmp_pd::<_CMP_LT_OQ>(
+                _mm256_loadu_pd(r2.as_ptr().add(i)),
+                _mm256_mul_pd(rr, rr),
+            );
+            let b = _mm_loadu_si128(cand.as_ptr().add(i).cast());
+            let itself = _mm_castsi128_ps(_mm_cmpeq_epi32(b, a4));
+            let mask = (_mm256_movemask_pd(near) & !_mm_movemask_ps(itself)) as usize;
+            let moved = _mm_shuffle_epi8(b, _mm_loadu_si128(COMPRESS_LANES[mask].as_ptr().cast()));
+            _mm_storeu_si128(kept.as_mut_ptr().add(n).cast(), moved);
+            n += mask.count_ones() as usize;
+        }
+        i += 4;
+    }
+    compact_from(i, n, cand, ch, r2, a, ha, reach, kept)
 }
 
 /// The periodic image of each candidate of a leaf that lies nearest to the leaf's centre.
@@ -337,9 +453,16 @@ impl<const D: usize> Scratch<D> {
 /// may be kept or dropped differently from an exact test. No pass reads such a pair: the
 /// density and force passes cut at R h with their own exact separations, and an h that
 /// grows by the 10 % margin triggers a fresh search.
+///
+/// Along a direction where the leaf's box grown by the largest reach (and 1 %) stays
+/// inside the domain, no particle is within reach through a periodic wrap: a b within reach
+/// lies in the grown box, nearer the centre than half a period, where `nearest` returns
+/// x_b itself, and one that is not stays out of reach either way. Those directions take
+/// x_b as it is, the same bits without the comparisons.
 struct ImageShift<const D: usize> {
     centre: [f64; D],
-    /// The period along periodic directions, 0 along the others.
+    /// The period along directions where some candidate may need an image, 0 along the
+    /// others.
     period: [f64; D],
 }
 
@@ -350,16 +473,25 @@ impl<const D: usize> ImageShift<D> {
             !space.periodic[k]
                 || 0.5 * (leaf.hi[k] - leaf.lo[k]) + reach_max < 0.99 * 0.5 * space.size[k]
         });
+        let grown = 1.01 * reach_max;
+        let inside = |k: usize| {
+            leaf.lo[k] - grown > space.lo[k] && leaf.hi[k] + grown < space.lo[k] + space.size[k]
+        };
         fits.then(|| ImageShift {
             centre: std::array::from_fn(|k| 0.5 * (leaf.lo[k] + leaf.hi[k])),
             period: std::array::from_fn(|k| {
-                if space.periodic[k] {
+                if space.periodic[k] && !inside(k) {
                     space.size[k]
                 } else {
                     0.0
                 }
             }),
         })
+    }
+
+    /// Whether some candidate may need an image along `k`.
+    fn wraps(&self, k: usize) -> bool {
+        self.period[k] != 0.0
     }
 
     /// The image of coordinate `xb` along `k` nearest to the centre.
@@ -616,6 +748,39 @@ mod tests {
                 Vec::new()
             };
             assert_eq!(got, want, "particle {i}, active {}", active[i]);
+        }
+    }
+
+    /// The four-lane compaction keeps the one-at-a-time loop's list, ties and the
+    /// particle itself included, at every length's remainder.
+    #[test]
+    fn compaction_on_every_path_keeps_the_same_candidates() {
+        let mut rng = crate::scenes::lattice::Lcg(19);
+        let (a, ha, reach) = (7u32, 0.5, 2.2);
+        for len in [0, 1, 3, 4, 5, 8, 31, 200] {
+            let cand: Vec<u32> = (0..len as u32).map(|j| (j * 5) % 13).collect();
+            // h_b on either side of h_a and equal to it; r2 on either side of the reach
+            // and exactly on it.
+            let ch: Vec<f64> = (0..len).map(|j| [0.25, 0.5, 0.75][j % 3]).collect();
+            let r2: Vec<f64> = (0..len)
+                .map(|j| {
+                    let rr = reach * if ch[j] > ha { ch[j] } else { ha };
+                    match j % 4 {
+                        0 => rr * rr,
+                        1 => 2.0 * rr * rr * rng.next_f64(),
+                        2 => 0.0,
+                        _ => rr * rr * (1.0 - 1e-16),
+                    }
+                })
+                .collect();
+            let (mut got, mut want) = (vec![0; len], vec![0; len]);
+            let n_got = compact(&cand, &ch, &r2, a, ha, reach, &mut got);
+            let n_want = compact_from(0, 0, &cand, &ch, &r2, a, ha, reach, &mut want);
+            assert_eq!(got[..n_got], want[..n_want], "length {len}");
+            if len >= 31 {
+                assert!(n_want > 2 && n_want + 2 < len, "{n_want} of {len}");
+                assert!(!want[..n_want].contains(&a));
+            }
         }
     }
 
