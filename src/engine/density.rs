@@ -86,11 +86,11 @@ pub fn kernel_terms<const D: usize, K: Kernel>(r: f64, h: f64) -> KernelTerms {
 /// by every iteration of the h solve (a per-thread scratch, reused between particles).
 #[derive(Debug, Clone, Default)]
 pub struct Near<const D: usize> {
-    pub j: Vec<u32>,
-    pub dx: Vec<[f64; D]>,
-    pub r2: Vec<f64>,
+    j: Vec<u32>,
+    dx: Vec<[f64; D]>,
+    r2: Vec<f64>,
     /// |dx|, taken once here rather than in every iteration of the h solve.
-    pub r: Vec<f64>,
+    r: Vec<f64>,
     /// m_b, gathered once so that the pair loops read contiguous memory.
     m: Vec<f64>,
     /// One evaluation's pair terms (scratch): m_b W_ab, m_b dW_ab/dh, dW_ab/dr, and r

@@ -12,9 +12,12 @@ use rayon::prelude::*;
 use super::simd;
 use super::space::Space;
 
-/// Leaves hold at most this many particles: small enough to prune well, large enough
-/// that the per-node work stays small against the pair work.
-const LEAF_SIZE: usize = 8;
+/// Leaves hold at most this many particles (at least half as many): small enough to prune
+/// well, large enough that the walk and the copies of candidates, once per leaf, stay
+/// small against the filter, once per particle. 16 since the filter's kept list is built
+/// four lanes wide (`compact_avx2`): the list build was 1.28x faster than with 8, and 32
+/// no faster than 16 (BENCHMARKS.md, "The filter's kept list on AVX2").
+const LEAF_SIZE: usize = 16;
 
 #[derive(Debug, Clone, Copy)]
 struct Node<const D: usize> {
