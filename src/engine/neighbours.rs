@@ -312,9 +312,29 @@ impl<const D: usize> Scratch<D> {
                 }
             }
         }
-        let n = compact(&self.cand, &self.ch, &self.r2, a, ha, reach, &mut self.kept);
+        let tests = Tests {
+            cand: &self.cand,
+            ch: &self.ch,
+            r2: &self.r2,
+            a,
+            ha,
+            reach,
+        };
+        let n = compact(tests, &mut self.kept);
         list.extend_from_slice(&self.kept[..n]);
     }
+}
+
+/// What the filter tests for one particle a: the leaf's candidates, their h and their
+/// squared separations from a, a's h and the lists' reach.
+#[derive(Clone, Copy)]
+struct Tests<'s> {
+    cand: &'s [u32],
+    ch: &'s [f64],
+    r2: &'s [f64],
+    a: u32,
+    ha: f64,
+    reach: f64,
 }
 
 /// Writes to the front of `kept` every `cand[i]` with r2[i] < (reach max(h_a, ch[i]))^2
@@ -322,21 +342,13 @@ impl<const D: usize> Scratch<D> {
 /// `cand`. Four candidates a step on AVX2, where the CPU has it (`compact_avx2`), the
 /// same list either way.
 #[inline(always)]
-fn compact(
-    cand: &[u32],
-    ch: &[f64],
-    r2: &[f64],
-    a: u32,
-    ha: f64,
-    reach: f64,
-    kept: &mut [u32],
-) -> usize {
+fn compact(t: Tests, kept: &mut [u32]) -> usize {
     #[cfg(target_arch = "x86_64")]
     if simd::has_avx2() {
         // SAFETY: the CPU supports AVX2, checked just above.
-        return unsafe { compact_avx2(cand, ch, r2, a, ha, reach, kept) };
+        return unsafe { compact_avx2(t, kept) };
     }
-    compact_from(0, 0, cand, ch, r2, a, ha, reach, kept)
+    compact_from(t, 0, 0, kept)
 }
 
 /// `compact` one candidate at a time, from candidate `start` with `n` already kept.
@@ -344,20 +356,14 @@ fn compact(
 /// Branch-free: every candidate is written, and the length advances only past the kept
 /// ones (a kept/dropped branch per candidate would be mispredicted about a third of the
 /// time).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn compact_from(
-    start: usize,
-    mut n: usize,
-    cand: &[u32],
-    ch: &[f64],
-    r2: &[f64],
-    a: u32,
-    ha: f64,
-    reach: f64,
-    kept: &mut [u32],
-) -> usize {
-    for ((&b, &hb), &r2) in cand[start..].iter().zip(&ch[start..]).zip(&r2[start..]) {
+fn compact_from(t: Tests, start: usize, mut n: usize, kept: &mut [u32]) -> usize {
+    let (a, ha, reach) = (t.a, t.ha, t.reach);
+    let tested = t.cand[start..]
+        .iter()
+        .zip(&t.ch[start..])
+        .zip(&t.r2[start..]);
+    for ((&b, &hb), &r2) in tested {
         // max(h_a, h_b) without f64::max's NaN handling, which h (finite, checked every
         // step) never needs.
         let rr = reach * if hb > ha { hb } else { ha };
@@ -403,21 +409,13 @@ const COMPRESS_LANES: [[u8; 16]; 16] = {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn compact_avx2(
-    cand: &[u32],
-    ch: &[f64],
-    r2: &[f64],
-    a: u32,
-    ha: f64,
-    reach: f64,
-    kept: &mut [u32],
-) -> usize {
+unsafe fn compact_avx2(t: Tests, kept: &mut [u32]) -> usize {
     use std::arch::x86_64::*;
+    let (cand, ch, r2) = (t.cand, t.ch, t.r2);
     let len = cand.len();
     assert!(ch.len() == len && r2.len() == len && kept.len() >= len);
-    let (ha4, reach4) = (_mm256_set1_pd(ha), _mm256_set1_pd(reach));
-    let a4 = _mm_set1_epi32(a as i32);
+    let (ha4, reach4) = (_mm256_set1_pd(t.ha), _mm256_set1_pd(t.reach));
+    let a4 = _mm_set1_epi32(t.a as i32);
     let mut n = 0;
     let mut i = 0;
     while i + 4 <= len {
@@ -439,7 +437,7 @@ unsafe fn compact_avx2(
         }
         i += 4;
     }
-    compact_from(i, n, cand, ch, r2, a, ha, reach, kept)
+    compact_from(t, i, n, kept)
 }
 
 /// The periodic image of each candidate of a leaf that lies nearest to the leaf's centre.
@@ -777,8 +775,16 @@ mod tests {
                 })
                 .collect();
             let (mut got, mut want) = (vec![0; len], vec![0; len]);
-            let n_got = compact(&cand, &ch, &r2, a, ha, reach, &mut got);
-            let n_want = compact_from(0, 0, &cand, &ch, &r2, a, ha, reach, &mut want);
+            let tests = Tests {
+                cand: &cand,
+                ch: &ch,
+                r2: &r2,
+                a,
+                ha,
+                reach,
+            };
+            let n_got = compact(tests, &mut got);
+            let n_want = compact_from(tests, 0, 0, &mut want);
             assert_eq!(got[..n_got], want[..n_want], "length {len}");
             if len >= 31 {
                 assert!(n_want > 2 && n_want + 2 < len, "{n_want} of {len}");
