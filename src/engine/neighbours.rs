@@ -297,19 +297,14 @@ impl<const D: usize> Scratch<D> {
         reach: f64,
         space: &Space<D>,
     ) {
-        self.r2.fill(0.0);
         for (k, cx) in self.cx.iter().enumerate() {
             let xk = xa[k];
-            if self.exact_wrap {
-                for (r2, &xb) in self.r2.iter_mut().zip(cx) {
-                    let d = space.wrap_delta(k, xk - xb);
-                    *r2 += d * d;
-                }
-            } else {
-                for (r2, &xb) in self.r2.iter_mut().zip(cx) {
-                    let d = xk - xb;
-                    *r2 += d * d;
-                }
+            let r2 = &mut self.r2[..];
+            match (self.exact_wrap, k == 0) {
+                (true, true) => add_square::<true>(r2, cx, |xb| space.wrap_delta(k, xk - xb)),
+                (true, false) => add_square::<false>(r2, cx, |xb| space.wrap_delta(k, xk - xb)),
+                (false, true) => add_square::<true>(r2, cx, |xb| xk - xb),
+                (false, false) => add_square::<false>(r2, cx, |xb| xk - xb),
             }
         }
         let tests = Tests {
@@ -322,6 +317,17 @@ impl<const D: usize> Scratch<D> {
         };
         let n = compact(tests, &mut self.kept);
         list.extend_from_slice(&self.kept[..n]);
+    }
+}
+
+/// Adds the squared separations along one direction, `d(x_b)`, to `r2`; the first
+/// direction (`FIRST`) sets them instead, which is the same bits as adding them to zeros
+/// (0 + d^2 is d^2, never -0) without a pass that writes the zeros.
+#[inline(always)]
+fn add_square<const FIRST: bool>(r2: &mut [f64], cx: &[f64], d: impl Fn(f64) -> f64) {
+    for (r2, &xb) in r2.iter_mut().zip(cx) {
+        let dk = d(xb);
+        *r2 = if FIRST { dk * dk } else { *r2 + dk * dk };
     }
 }
 
