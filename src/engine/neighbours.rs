@@ -299,12 +299,11 @@ impl<const D: usize> Scratch<D> {
     ) {
         for (k, cx) in self.cx.iter().enumerate() {
             let xk = xa[k];
-            let r2 = &mut self.r2[..];
-            match (self.exact_wrap, k == 0) {
-                (true, true) => add_square::<true>(r2, cx, |xb| space.wrap_delta(k, xk - xb)),
-                (true, false) => add_square::<false>(r2, cx, |xb| space.wrap_delta(k, xk - xb)),
-                (false, true) => add_square::<true>(r2, cx, |xb| xk - xb),
-                (false, false) => add_square::<false>(r2, cx, |xb| xk - xb),
+            let (r2, first) = (&mut self.r2[..], k == 0);
+            if self.exact_wrap {
+                add_squares(r2, cx, first, |xb| space.wrap_delta(k, xk - xb));
+            } else {
+                add_squares(r2, cx, first, |xb| xk - xb);
             }
         }
         let tests = Tests {
@@ -321,13 +320,20 @@ impl<const D: usize> Scratch<D> {
 }
 
 /// Adds the squared separations along one direction, `d(x_b)`, to `r2`; the first
-/// direction (`FIRST`) sets them instead, which is the same bits as adding them to zeros
-/// (0 + d^2 is d^2, never -0) without a pass that writes the zeros.
+/// direction sets them instead, which is the same bits as adding them to zeros (0 + d^2
+/// is d^2, never -0) without a pass that writes the zeros. One loop per case, so that
+/// neither tests `first` per candidate.
 #[inline(always)]
-fn add_square<const FIRST: bool>(r2: &mut [f64], cx: &[f64], d: impl Fn(f64) -> f64) {
-    for (r2, &xb) in r2.iter_mut().zip(cx) {
+fn add_squares(r2: &mut [f64], cx: &[f64], first: bool, d: impl Fn(f64) -> f64) {
+    let pairs = r2.iter_mut().zip(cx);
+    let square = |xb: f64| {
         let dk = d(xb);
-        *r2 = if FIRST { dk * dk } else { *r2 + dk * dk };
+        dk * dk
+    };
+    if first {
+        pairs.for_each(|(r2, &xb)| *r2 = square(xb));
+    } else {
+        pairs.for_each(|(r2, &xb)| *r2 += square(xb));
     }
 }
 
