@@ -93,12 +93,12 @@ pub struct Near<const D: usize> {
     r: Vec<f64>,
     /// m_b, gathered once so that the pair loops read contiguous memory.
     m: Vec<f64>,
-    /// One evaluation's pair terms (scratch): m_b W_ab, m_b dW_ab/dh, dW_ab/dr, and r
-    /// where the pair counts (1 where it does not, so that dx / r stays finite).
+    /// One evaluation's pair terms (scratch): m_b W_ab, m_b dW_ab/dh, and with the
+    /// gradient m_b (dW_ab/dr) / r_ab, whose product with x_a - x_b is m_b grad_a W_ab.
+    /// Each is +0 where the pair does not count.
     w: Vec<f64>,
     dw_dh: Vec<f64>,
-    dw_dr: Vec<f64>,
-    r_or_1: Vec<f64>,
+    m_dw_dr_r: Vec<f64>,
     inside: Vec<u32>,
 }
 
@@ -131,12 +131,7 @@ impl<const D: usize> Near<D> {
                 self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
                 self.m.extend(self.j.iter().map(|&j| m[j as usize]));
                 let n = self.j.len();
-                for scratch in [
-                    &mut self.w,
-                    &mut self.dw_dh,
-                    &mut self.dw_dr,
-                    &mut self.r_or_1,
-                ] {
+                for scratch in [&mut self.w, &mut self.dw_dh, &mut self.m_dw_dr_r] {
                     scratch.resize(n, 0.0);
                 }
                 self.inside.resize(n, 0);
@@ -147,22 +142,21 @@ impl<const D: usize> Near<D> {
     /// The pair terms at h into the scratch columns, candidates outside the support (or
     /// at r = 0) giving +0: a loop without branches, which the compiler vectorises (the
     /// support test and the kernel's pieces, as branches, were mispredicted on a large
-    /// share of the pairs). With `GRAD` also dW/dr, r and the mask.
+    /// share of the pairs). With `GRAD` also m_b (dW/dr) / r and the mask: one division
+    /// per pair here, in the vectorised loop, rather than D in the velocity sums.
     #[inline(always)]
     fn pair_terms<K: Kernel, const GRAD: bool>(&mut self, h: f64) {
         let r2max = (K::RADIUS * h) * (K::RADIUS * h);
         let pairs = self.r.iter().zip(&self.r2).zip(&self.m);
         let kernel = self.w.iter_mut().zip(self.dw_dh.iter_mut());
-        let grad = self.dw_dr.iter_mut().zip(self.r_or_1.iter_mut());
-        let terms = kernel.zip(grad).zip(self.inside.iter_mut());
-        for ((((w, dw_dh), (dw_dr, r_or_1)), inside), ((&r, &r2), &mj)) in terms.zip(pairs) {
+        let grad = self.m_dw_dr_r.iter_mut().zip(self.inside.iter_mut());
+        for (((w, dw_dh), (m_dw_dr_r, inside)), ((&r, &r2), &mj)) in kernel.zip(grad).zip(pairs) {
             let t = kernel_terms::<D, K>(r, h);
             let counts = !(r2 >= r2max || r2 == 0.0);
             *w = if counts { mj * t.w } else { 0.0 };
             *dw_dh = if counts { mj * t.dw_dh } else { 0.0 };
             if GRAD {
-                *dw_dr = if counts { t.dw_dr } else { 0.0 };
-                *r_or_1 = if counts { r } else { 1.0 };
+                *m_dw_dr_r = if counts { mj * t.dw_dr / r } else { 0.0 };
                 *inside = u32::from(counts);
             }
         }
@@ -203,15 +197,25 @@ impl<const D: usize> Near<D> {
 struct Sums {
     rho: f64,
     drho_dh: f64,
-    /// sum_b m_b v_ab . grad W_ab(h_a)
-    div: f64,
-    /// sum_b m_b v_ab x grad W_ab(h_a)
-    curl: [f64; 3],
     /// sum_b m_b a_ab . grad W_ab(h_a)
     div_a: f64,
-    /// sum_b m_b (v_ab)_k (grad W_ab(h_a))_l
+    /// sum_b m_b (v_ab)_k (grad W_ab(h_a))_l (zero beyond D)
     grad_v: [[f64; 3]; 3],
     n: u32,
+}
+
+impl Sums {
+    /// sum_b m_b v_ab . grad W_ab(h_a), the trace of `grad_v`.
+    fn div(&self) -> f64 {
+        let g = &self.grad_v;
+        g[0][0] + g[1][1] + g[2][2]
+    }
+
+    /// sum_b m_b v_ab x grad W_ab(h_a), from the antisymmetric part of `grad_v`.
+    fn curl(&self) -> [f64; 3] {
+        let g = &self.grad_v;
+        [g[1][2] - g[2][1], g[2][0] - g[0][2], g[0][1] - g[1][0]]
+    }
 }
 
 /// Every sum, at the converged h: the pair terms (`Near::pair_terms`), then rho and
@@ -219,7 +223,9 @@ struct Sums {
 /// of the two ran), and the velocity sums in candidate order with no branch per pair (a
 /// pair outside the support adds +0 or -0 to each, which leaves it as it was). That needs
 /// finite v and a, which the engine checks every step: an infinite one outside the
-/// support would give inf x 0 = NaN where a branch would have skipped it.
+/// support would give inf x 0 = NaN where a branch would have skipped it. div v and
+/// curl v come from the D x D sums of v_ab grad W, so that a pair adds D^2 + 1 products
+/// rather than D^2 + 5.
 fn sums_at<const D: usize, K: Kernel>(
     i: usize,
     h: f64,
@@ -236,28 +242,20 @@ fn sums_at<const D: usize, K: Kernel>(
             let mut s = Sums {
                 rho,
                 drho_dh,
-                div: 0.0,
-                curl: [0.0; 3],
                 div_a: 0.0,
                 grad_v: [[0.0; 3]; 3],
                 n: 0,
             };
-            let pair = near.j.iter().zip(&near.dx).zip(&near.r_or_1).zip(&near.m);
-            for (&dw_dr, (((&j, dx), &r), &mj)) in near.dw_dr.iter().zip(pair) {
+            let pair = near.j.iter().zip(&near.dx);
+            for (&m_dw_dr_r, (&j, dx)) in near.m_dw_dr_r.iter().zip(pair) {
                 let j = j as usize;
-                // grad_a W_ab = (x_a - x_b)/r dW/dr
-                let grad: [f64; D] = std::array::from_fn(|k| dx[k] / r * dw_dr);
+                // m_b grad_a W_ab = m_b (x_a - x_b) (dW/dr) / r
+                let grad: [f64; D] = std::array::from_fn(|k| dx[k] * m_dw_dr_r);
                 let vab = vec::sub(&v[i], &v[j]);
-                s.div += mj * vec::dot(&vab, &grad);
-                let c = vec::cross3(&vab, &grad);
-                for k in 0..3 {
-                    s.curl[k] += mj * c[k];
-                }
-                let aab = vec::sub(&a[i], &a[j]);
-                s.div_a += mj * vec::dot(&aab, &grad);
+                s.div_a += vec::dot(&vec::sub(&a[i], &a[j]), &grad);
                 for k in 0..D {
                     for l in 0..D {
-                        s.grad_v[k][l] += mj * vab[k] * grad[l];
+                        s.grad_v[k][l] += vab[k] * grad[l];
                     }
                 }
             }
@@ -327,8 +325,8 @@ pub fn solve_h<const D: usize, K: Kernel>(
             h,
             rho: s.rho,
             omega,
-            div_v: -s.div * norm,
-            curl_v: s.curl.map(|c| c * norm),
+            div_v: -s.div() * norm,
+            curl_v: s.curl().map(|c| c * norm),
             n_neigh: s.n,
         }
     };
@@ -485,40 +483,53 @@ mod tests {
         let a: Vec<[f64; D]> = (0..x.len())
             .map(|j| std::array::from_fn(|k| wobble(j + 5, k)))
             .collect();
-        let (mut div, mut curl, mut div_a, mut grad_v) = (0.0, [0.0; 3], 0.0, [[0.0; 3]; 3]);
+        let (mut div_a, mut grad_v) = (0.0, [[0.0; 3]; 3]);
         for ((&j, dx), (&r, &r2)) in near.j.iter().zip(&near.dx).zip(near.r.iter().zip(&near.r2)) {
             if !(r2 < r2max && r2 > 0.0) {
                 continue;
             }
-            let (j, dw_dr) = (j as usize, kernel_terms::<D, K>(r, h).dw_dr);
-            let grad: [f64; D] = std::array::from_fn(|k| dx[k] / r * dw_dr);
+            let j = j as usize;
+            let m_dw_dr_r = m[j] * kernel_terms::<D, K>(r, h).dw_dr / r;
+            let grad: [f64; D] = std::array::from_fn(|k| dx[k] * m_dw_dr_r);
             let vab = vec::sub(&v[0], &v[j]);
-            div += m[j] * vec::dot(&vab, &grad);
-            let c = vec::cross3(&vab, &grad);
-            for k in 0..3 {
-                curl[k] += m[j] * c[k];
-            }
-            div_a += m[j] * vec::dot(&vec::sub(&a[0], &a[j]), &grad);
+            div_a += vec::dot(&vec::sub(&a[0], &a[j]), &grad);
             for k in 0..D {
                 for l in 0..D {
-                    grad_v[k][l] += m[j] * vab[k] * grad[l];
+                    grad_v[k][l] += vab[k] * grad[l];
                 }
+            }
+        }
+        // div v and curl v from the same sums, and against one pass that adds each pair's
+        // v_ab . grad W and v_ab x grad W: the same to round-off.
+        let (mut div, mut curl) = (0.0, [0.0; 3]);
+        let mut size = 0.0;
+        for (&j, dx) in near.j.iter().zip(&near.dx) {
+            let (j, r) = (j as usize, vec::norm2(dx).sqrt());
+            if r < K::RADIUS * h && r > 0.0 {
+                let grad: [f64; D] = dx.map(|c| c / r * m[j] * kernel_terms::<D, K>(r, h).dw_dr);
+                let vab = vec::sub(&v[0], &v[j]);
+                div += vec::dot(&vab, &grad);
+                let c = vec::cross3(&vab, &grad);
+                for k in 0..3 {
+                    curl[k] += c[k];
+                }
+                size += vec::norm2(&vab).sqrt() * vec::norm2(&grad).sqrt();
             }
         }
         let all = sums_at::<D, K>(0, h, &m, &v, &a, &mut near);
         assert_eq!(bits((all.rho, all.drho_dh)), want, "{}", K::NAME);
         assert_eq!(all.n, inside);
         assert!(div != 0.0 && div_a != 0.0, "{div} {div_a}");
-        assert_eq!(
-            (all.div.to_bits(), all.div_a.to_bits()),
-            (div.to_bits(), div_a.to_bits())
+        assert_eq!(all.div_a.to_bits(), div_a.to_bits());
+        assert!(
+            (all.div() - div).abs() < 1e-13 * size,
+            "{} {div}",
+            all.div()
         );
-        assert_eq!(
-            all.curl.map(f64::to_bits),
-            curl.map(f64::to_bits),
-            "{}",
-            K::NAME
-        );
+        for k in 0..3 {
+            assert!((all.curl()[k] - curl[k]).abs() < 1e-13 * size, "{k}");
+        }
+        assert!(D < 2 || curl[2] != 0.0, "{curl:?}");
         assert_eq!(
             all.grad_v.map(|row| row.map(f64::to_bits)),
             grad_v.map(|row| row.map(f64::to_bits)),
