@@ -59,19 +59,40 @@ pub fn sum(x: &[f64]) -> f64 {
 /// The sum of `part(t)` over `x`, in the order of [`sum`].
 #[inline(always)]
 pub fn sum_of<T>(x: &[T], part: impl Fn(&T) -> f64) -> f64 {
-    let mut lanes = [0.0; LANES];
-    let chunks = x.chunks_exact(LANES);
-    let rest = chunks.remainder();
-    for chunk in chunks {
-        for (lane, v) in lanes.iter_mut().zip(chunk) {
+    let mut s = Sum::default();
+    s.add_of(x, part);
+    s.total()
+}
+
+/// A sum in [`sum`]'s order taken piece by piece: pieces whose lengths are multiples of
+/// the lanes' number (8), and any last one, give the bits of [`sum`] over them joined.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sum {
+    lanes: [f64; LANES],
+}
+
+impl Sum {
+    /// Adds `part(t)` over `x`, element k to partial sum k mod 8.
+    #[inline(always)]
+    pub fn add_of<T>(&mut self, x: &[T], part: impl Fn(&T) -> f64) {
+        let chunks = x.chunks_exact(LANES);
+        let rest = chunks.remainder();
+        for chunk in chunks {
+            for (lane, v) in self.lanes.iter_mut().zip(chunk) {
+                *lane += part(v);
+            }
+        }
+        for (lane, v) in self.lanes.iter_mut().zip(rest) {
             *lane += part(v);
         }
     }
-    for (lane, v) in lanes.iter_mut().zip(rest) {
-        *lane += part(v);
+
+    /// The partial sums combined pairwise.
+    #[inline(always)]
+    pub fn total(&self) -> f64 {
+        let [a, b, c, d, e, f, g, h] = self.lanes;
+        ((a + b) + (c + d)) + ((e + f) + (g + h))
     }
-    let [a, b, c, d, e, f, g, h] = lanes;
-    ((a + b) + (c + d)) + ((e + f) + (g + h))
 }
 
 #[cfg(test)]
@@ -91,5 +112,22 @@ mod tests {
         assert_ne!(x.iter().sum::<f64>(), 7.0);
         assert_eq!(sum(&x), 7.0);
         assert_eq!(wide(|| sum(&x)).to_bits(), sum(&x).to_bits());
+    }
+
+    #[test]
+    fn a_sum_by_pieces_of_whole_lanes_is_the_sum_of_them_joined() {
+        // As above, 1e16 and -1e16 cancel in lane 0 before the ones are added.
+        let mut x = vec![1.0; 24];
+        (x[0], x[8]) = (1e16, -1e16);
+        assert_eq!(sum(&x), 22.0);
+        let mut s = Sum::default();
+        s.add_of(&x[..8], |v| *v);
+        s.add_of(&x[8..], |v| *v);
+        assert_eq!(s.total().to_bits(), sum(&x).to_bits());
+        // A piece that is not whole lanes moves the elements after it to other lanes.
+        let mut s = Sum::default();
+        s.add_of(&x[..3], |v| *v);
+        s.add_of(&x[3..], |v| *v);
+        assert_ne!(s.total().to_bits(), sum(&x).to_bits());
     }
 }

@@ -96,9 +96,33 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
     }
 }
 
-/// The geometry of the pair (a, b) and whether it interacts (r_ab < R max(h_a, h_b),
-/// b not a itself). For a pair that does not, r is taken as 1 so that the terms stay
-/// finite: they are then discarded.
+/// Whether the pair at squared separation `r2` interacts: r_ab < R max(h_a, h_b), and b
+/// not at a's own position.
+#[inline(always)]
+fn interacts<K: Kernel>(r2: f64, ha: f64, hb: f64) -> bool {
+    let reach = K::RADIUS * ha.max(hb);
+    !(r2 >= reach * reach || r2 == 0.0)
+}
+
+/// The geometry of a pair at separation `dx` (a - b) and distance `r > 0`: one reciprocal
+/// of r for the D components of the unit vector.
+#[inline(always)]
+fn geometry<const D: usize, K: Kernel>(
+    dx: &[f64; D],
+    r: f64,
+    sa: &KernelScale,
+    sb: &KernelScale,
+) -> Pair<D> {
+    let rinv = 1.0 / r;
+    Pair {
+        rhat: dx.map(|c| c * rinv),
+        f_a: sa.dw_dr::<D, K>(r),
+        f_b: sb.dw_dr::<D, K>(r),
+    }
+}
+
+/// The geometry of the pair (a, b) and whether it interacts (`interacts`). For a pair
+/// that does not, r is taken as 1 so that the terms stay finite: they are then discarded.
 #[inline(always)]
 fn pair_of<const D: usize, K: Kernel>(
     space: &Space<D>,
@@ -107,71 +131,84 @@ fn pair_of<const D: usize, K: Kernel>(
 ) -> (bool, Pair<D>) {
     let dx = space.separation(&pa.x, &pb.x);
     let r2 = super::vec::norm2(&dx);
-    let reach = K::RADIUS * pa.h.max(pb.h);
-    let counts = !(r2 >= reach * reach || r2 == 0.0);
+    let counts = interacts::<K>(r2, pa.h, pb.h);
     let r = if counts { r2.sqrt() } else { 1.0 };
-    let g = Pair {
-        rhat: dx.map(|c| c / r),
-        f_a: pa.scale.dw_dr::<D, K>(r),
-        f_b: pb.scale.dw_dr::<D, K>(r),
-    };
-    (counts, g)
+    (counts, geometry::<D, K>(&dx, r, &pa.scale, &pb.scale))
 }
 
-/// m, h, rho, pressure, cs, u, alpha, 1/(Omega rho^2), 1/h, sigma/h^d: the scalar fields
-/// of `ForceIn`, as `Columns` holds them.
-const SCALARS: usize = 10;
+/// m, rho, pressure, cs, u, alpha, 1/(Omega rho^2), 1/h, sigma/h^d: the scalar fields of
+/// `ForceIn` that the pair terms read, as `Columns` holds them.
+const SCALARS: usize = 9;
 
-/// One thread's working space for the hydro sums of a particle: its candidates' inputs
-/// copied out by field, and the pair terms the pair loop leaves.
-#[derive(Debug, Default)]
+/// Neighbours per block of the hydro sums. Every field of a block sits at a fixed offset
+/// from one address, so that the gather's stores need no column pointers (with one
+/// growable column per field they did not fit in registers, and the gather reloaded
+/// them for every candidate). A multiple of `simd::sum`'s lanes, so that sums carried
+/// from block to block are those of one sum over all the terms.
+const BLOCK: usize = 64;
+
+/// One thread's working space for the hydro sums of a particle: a block of its
+/// neighbours' inputs, copied out by field, and the pair terms the pair loop leaves.
 struct Scratch<const D: usize> {
-    columns: Columns<D>,
-    terms: Vec<ForceTerm<D>>,
+    columns: Box<Columns<D>>,
+    terms: Box<[ForceTerm<D>; BLOCK]>,
 }
 
-/// Candidates' inputs by field (structure of arrays), so that the pair loop reads
-/// contiguous columns and vectorises.
-#[derive(Debug)]
-struct Columns<const D: usize> {
-    x: [Vec<f64>; D],
-    v: [Vec<f64>; D],
-    /// The scalar fields, in the order of `SCALARS`.
-    scalars: [Vec<f64>; SCALARS],
-}
-
-impl<const D: usize> Default for Columns<D> {
+impl<const D: usize> Default for Scratch<D> {
     fn default() -> Self {
-        Columns {
-            x: std::array::from_fn(|_| Vec::new()),
-            v: std::array::from_fn(|_| Vec::new()),
-            scalars: std::array::from_fn(|_| Vec::new()),
+        Scratch {
+            columns: Box::new(Columns {
+                dx: [[0.0; BLOCK]; D],
+                r2: [0.0; BLOCK],
+                v: [[0.0; BLOCK]; D],
+                scalars: [[0.0; BLOCK]; SCALARS],
+                len: 0,
+            }),
+            terms: Box::new([ForceTerm::ZERO; BLOCK]),
         }
     }
 }
 
+/// Up to `BLOCK` interacting neighbours of one particle a by field (structure of
+/// arrays), so that the pair loop reads contiguous columns and vectorises.
+struct Columns<const D: usize> {
+    /// x_a - x_b, the minimum image: positions enter the pair terms only through it.
+    dx: [[f64; BLOCK]; D],
+    r2: [f64; BLOCK],
+    v: [[f64; BLOCK]; D],
+    /// The scalar fields, in the order of `SCALARS`.
+    scalars: [[f64; BLOCK]; SCALARS],
+    /// How many neighbours the block holds.
+    len: usize,
+}
+
 impl<const D: usize> Columns<D> {
-    /// Copies the inputs of `candidates` into the columns.
+    /// Copies into the block the inputs of the first of `candidates` that interact with
+    /// `pa`, in the candidates' order, until the block is full; returns how many
+    /// candidates it read. Each candidate is written at the next free row and the row
+    /// kept only if the pair interacts, with no branch: about a fifth of the lists'
+    /// candidates do not (the lists reach 1.1 R max(h_a, h_b) with the step's starting
+    /// h, the pairs R max(h_a, h_b) with the new), and a branch on it was mispredicted.
     #[inline(always)]
-    fn gather(&mut self, candidates: &[u32], input: &[ForceIn<D>]) {
-        let n = candidates.len();
-        let columns = self
-            .x
-            .iter_mut()
-            .chain(&mut self.v)
-            .chain(&mut self.scalars);
-        for column in columns {
-            column.resize(n, 0.0);
-        }
-        for (j, &b) in candidates.iter().enumerate() {
-            let p = &input[b as usize];
+    fn gather<K: Kernel>(
+        &mut self,
+        space: &Space<D>,
+        pa: &ForceIn<D>,
+        candidates: &[u32],
+        input: &[ForceIn<D>],
+    ) -> usize {
+        let (mut row, mut read) = (0, 0);
+        while row < BLOCK && read < candidates.len() {
+            let p = &input[candidates[read] as usize];
+            let dx = space.separation(&pa.x, &p.x);
+            let r2 = super::vec::norm2(&dx);
             for k in 0..D {
-                self.x[k][j] = p.x[k];
-                self.v[k][j] = p.v[k];
+                self.dx[k][row] = dx[k];
+                self.v[k][row] = p.v[k];
             }
+            self.r2[row] = r2;
             let fields = [
                 p.m,
-                p.h,
                 p.rho,
                 p.pressure,
                 p.cs,
@@ -182,53 +219,53 @@ impl<const D: usize> Columns<D> {
                 p.scale.w_scale,
             ];
             for (column, value) in self.scalars.iter_mut().zip(fields) {
-                column[j] = value;
+                column[row] = value;
             }
+            row += usize::from(interacts::<K>(r2, pa.h, p.h));
+            read += 1;
         }
+        self.len = row;
+        read
     }
 
-    /// Candidate j's inputs, from the columns cut to the candidates' number.
+    /// Neighbour j's separation from a and its inputs (whose `x` and `h` the pair terms
+    /// do not read).
     #[inline(always)]
-    fn get(x: &[&[f64]; D], v: &[&[f64]; D], f: &[&[f64]; SCALARS], j: usize) -> ForceIn<D> {
-        ForceIn {
-            x: std::array::from_fn(|k| x[k][j]),
-            v: std::array::from_fn(|k| v[k][j]),
+    fn get(&self, j: usize) -> ([f64; D], ForceIn<D>) {
+        let f = &self.scalars;
+        let pb = ForceIn {
+            x: [0.0; D],
+            v: std::array::from_fn(|k| self.v[k][j]),
             m: f[0][j],
-            h: f[1][j],
-            rho: f[2][j],
-            pressure: f[3][j],
-            cs: f[4][j],
-            u: f[5][j],
-            alpha: f[6][j],
-            inv_omega_rho2: f[7][j],
+            h: 0.0,
+            rho: f[1][j],
+            pressure: f[2][j],
+            cs: f[3][j],
+            u: f[4][j],
+            alpha: f[5][j],
+            inv_omega_rho2: f[6][j],
             scale: KernelScale {
-                hinv: f[8][j],
-                w_scale: f[9][j],
+                hinv: f[7][j],
+                w_scale: f[8][j],
             },
-        }
+        };
+        (std::array::from_fn(|k| self.dx[k][j]), pb)
     }
 }
 
-/// Every candidate's pair terms with particle `pa` (zero for pairs that do not
-/// interact), in a loop without branches.
+/// The pair terms of particle `pa` with the first `terms.len()` neighbours in `columns`,
+/// in a loop without branches.
 #[inline(always)]
 fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
     pa: &ForceIn<D>,
-    space: &Space<D>,
     diss: &Dissipation,
     columns: &Columns<D>,
     terms: &mut [ForceTerm<D>],
 ) {
-    let n = terms.len();
-    // Columns cut to n, so that the loop's indexing needs no bounds checks.
-    let x: [&[f64]; D] = std::array::from_fn(|k| &columns.x[k][..n]);
-    let v: [&[f64]; D] = std::array::from_fn(|k| &columns.v[k][..n]);
-    let f: [&[f64]; SCALARS] = std::array::from_fn(|c| &columns.scalars[c][..n]);
-    for (j, term) in terms.iter_mut().enumerate() {
-        let pb = Columns::get(&x, &v, &f, j);
-        let (counts, g) = pair_of::<D, K>(space, pa, &pb);
-        let t = hydro::force_pair::<D, COND>(pa, &pb, &g, diss);
-        *term = if counts { t } else { ForceTerm::ZERO };
+    for (j, term) in terms.iter_mut().enumerate().take(BLOCK) {
+        let (dx, pb) = columns.get(j);
+        let g = geometry::<D, K>(&dx, columns.r2[j].sqrt(), &pa.scale, &pb.scale);
+        *term = hydro::force_pair::<D, COND>(pa, &pb, &g, diss);
     }
 }
 
@@ -245,17 +282,16 @@ fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
 #[inline(never)]
 unsafe fn pair_terms_avx2<const D: usize, K: Kernel, const COND: bool>(
     pa: &ForceIn<D>,
-    space: &Space<D>,
     diss: &Dissipation,
     columns: &Columns<D>,
     terms: &mut [ForceTerm<D>],
 ) {
-    pair_terms::<D, K, COND>(pa, space, diss, columns, terms)
+    pair_terms::<D, K, COND>(pa, diss, columns, terms)
 }
 
-/// The hydrodynamic sums over one particle's candidates: their inputs gathered by field,
-/// the pair terms (`pair_terms`, on AVX2 where the CPU has it), then their sums in
-/// `simd::sum`'s order.
+/// The hydrodynamic sums over one particle's neighbours, block by block: their inputs
+/// gathered by field (`Columns::gather`), the pair terms (`pair_terms`, on AVX2 where
+/// the CPU has it), then their sums in `simd::sum`'s order.
 #[inline(always)]
 fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
     a: usize,
@@ -265,26 +301,63 @@ fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
     diss: &Dissipation,
     s: &mut Scratch<D>,
 ) -> ForceOut<D> {
-    s.columns.gather(candidates, input);
-    s.terms.resize(candidates.len(), ForceTerm::ZERO);
-    let (pa, columns, terms) = (&input[a], &s.columns, &mut s.terms[..]);
-    #[cfg(target_arch = "x86_64")]
-    if simd::has_avx2() {
-        // SAFETY: the CPU supports AVX2, checked just above.
-        unsafe { pair_terms_avx2::<D, K, COND>(pa, space, diss, columns, terms) };
-    } else {
-        pair_terms::<D, K, COND>(pa, space, diss, columns, terms);
+    let pa = &input[a];
+    let mut sums = Sums::default();
+    let mut rest = candidates;
+    while !rest.is_empty() {
+        let read = s.columns.gather::<K>(space, pa, rest, input);
+        rest = &rest[read..];
+        let (columns, terms) = (&*s.columns, &mut s.terms[..s.columns.len]);
+        #[cfg(target_arch = "x86_64")]
+        if simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { pair_terms_avx2::<D, K, COND>(pa, diss, columns, terms) };
+        } else {
+            pair_terms::<D, K, COND>(pa, diss, columns, terms);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        pair_terms::<D, K, COND>(pa, diss, columns, terms);
+        sums.add(terms);
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    pair_terms::<D, K, COND>(pa, space, diss, columns, terms);
-    let terms = &s.terms[..];
-    ForceOut {
-        a: std::array::from_fn(|k| simd::sum_of(terms, |t| t.dv_dt[k])),
-        du_dt: simd::sum_of(terms, |t| t.du_dt),
+    sums.total()
+}
+
+/// The sums of one particle's pair terms, block by block, in `simd::sum`'s order.
+struct Sums<const D: usize> {
+    a: [simd::Sum; D],
+    du_dt: simd::Sum,
+    v_sig: f64,
+}
+
+impl<const D: usize> Default for Sums<D> {
+    fn default() -> Self {
+        Sums {
+            a: [simd::Sum::default(); D],
+            du_dt: simd::Sum::default(),
+            v_sig: 0.0,
+        }
+    }
+}
+
+impl<const D: usize> Sums<D> {
+    /// Adds a block's terms: all but the last block must be full (`BLOCK`).
+    fn add(&mut self, terms: &[ForceTerm<D>]) {
+        for k in 0..D {
+            self.a[k].add_of(terms, |t| t.dv_dt[k]);
+        }
+        self.du_dt.add_of(terms, |t| t.du_dt);
         // The largest is the same in any order.
-        v_sig: terms
+        self.v_sig = terms
             .iter()
-            .fold(0.0, |m, t| if t.v_sig > m { t.v_sig } else { m }),
+            .fold(self.v_sig, |m, t| if t.v_sig > m { t.v_sig } else { m });
+    }
+
+    fn total(&self) -> ForceOut<D> {
+        ForceOut {
+            a: self.a.map(|s| s.total()),
+            du_dt: self.du_dt.total(),
+            v_sig: self.v_sig,
+        }
     }
 }
 
@@ -404,7 +477,7 @@ mod tests {
         );
         let bits = |o: &ForceOut<D>| (o.a.map(f64::to_bits), o.du_dt.to_bits(), o.v_sig.to_bits());
         let mut scratch = Scratch::default();
-        let (mut pairs, mut candidates) = (0, 0);
+        let (mut pairs, mut candidates, mut blocks) = (0, 0, 0);
         for a in 0..n {
             if fixed[a] {
                 assert_eq!(bits(&out[a]), bits(&ForceOut::default()));
@@ -415,6 +488,7 @@ mod tests {
             let mut want = ForceOut::<D>::default();
             let mut magnitude = ForceOut::<D>::default();
             candidates += lists.of(a).len();
+            let mut interacting = 0;
             for &b in lists.of(a) {
                 let pb = &input[b as usize];
                 let (counts, g) = pair_of::<D, K>(&space, &input[a], pb);
@@ -427,7 +501,7 @@ mod tests {
                     want.du_dt += t.du_dt;
                     magnitude.du_dt += t.du_dt.abs();
                     want.v_sig = want.v_sig.max(t.v_sig);
-                    pairs += 1;
+                    interacting += 1;
                 }
             }
             // The lanes of `simd::sum` add in another order: round-off.
@@ -437,26 +511,24 @@ mod tests {
             }
             assert!(close(out[a].du_dt, want.du_dt, magnitude.du_dt), "{a}");
             assert_eq!(out[a].v_sig, want.v_sig);
-            // The baseline build of the pair loop gives the dispatched pass's bits.
-            scratch.columns.gather(lists.of(a), &input);
-            scratch.terms.resize(lists.of(a).len(), ForceTerm::ZERO);
-            pair_terms::<D, K, true>(
-                &input[a],
-                &space,
-                &diss,
-                &scratch.columns,
-                &mut scratch.terms,
-            );
-            let terms = &scratch.terms[..];
-            let du_dt = simd::sum_of(terms, |t| t.du_dt);
-            let a_0 = simd::sum_of(terms, |t| t.dv_dt[0]);
-            assert_eq!(
-                (a_0.to_bits(), du_dt.to_bits()),
-                (out[a].a[0].to_bits(), out[a].du_dt.to_bits()),
-                "{} {a}",
-                K::NAME
-            );
+            pairs += interacting;
+            // The gather keeps the interacting pairs alone, block by block, and the
+            // baseline build of the pair loop gives the dispatched pass's bits.
+            let (mut sums, mut rest, mut kept) = (Sums::default(), lists.of(a), 0);
+            while !rest.is_empty() {
+                let read = scratch.columns.gather::<K>(&space, &input[a], rest, &input);
+                rest = &rest[read..];
+                let terms = &mut scratch.terms[..scratch.columns.len];
+                pair_terms::<D, K, true>(&input[a], &diss, &scratch.columns, terms);
+                sums.add(terms);
+                kept += terms.len();
+                blocks += 1;
+            }
+            assert_eq!(kept, interacting, "{a}");
+            assert_eq!(bits(&sums.total()), bits(&out[a]), "{} {a}", K::NAME);
         }
+        // Some particles have more neighbours than a block holds.
+        assert!(D < 3 || blocks > n, "{blocks}");
         // The lists hold pairs outside the support too, which must add nothing.
         assert!(pairs > 4 * n && pairs < candidates, "{pairs} {candidates}");
     }
