@@ -185,10 +185,10 @@ struct Columns<const D: usize> {
 impl<const D: usize> Columns<D> {
     /// Copies into the block the inputs of the first of `candidates` that interact with
     /// `pa`, in the candidates' order, until the block is full; returns how many
-    /// candidates it read. Each candidate is written at the next free row and the row
-    /// kept only if the pair interacts, with no branch: about a fifth of the lists'
-    /// candidates do not (the lists reach 1.1 R max(h_a, h_b) with the step's starting
-    /// h, the pairs R max(h_a, h_b) with the new), and a branch on it was mispredicted.
+    /// candidates it read. Each candidate is written at the next free row, and the row
+    /// is kept only if the pair interacts, with no branch on which ones do. About a fifth
+    /// of the lists' candidates do not: the lists reach 1.1 R max(h_a, h_b) with the
+    /// step's starting h, the pairs R max(h_a, h_b) with the new.
     #[inline(always)]
     fn gather<K: Kernel>(
         &mut self,
@@ -262,6 +262,7 @@ fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
     columns: &Columns<D>,
     terms: &mut [ForceTerm<D>],
 ) {
+    // `take(BLOCK)` tells the compiler that j < BLOCK: no bounds checks on the columns.
     for (j, term) in terms.iter_mut().enumerate().take(BLOCK) {
         let (dx, pb) = columns.get(j);
         let g = geometry::<D, K>(&dx, columns.r2[j].sqrt(), &pa.scale, &pb.scale);
