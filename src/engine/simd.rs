@@ -45,7 +45,7 @@ unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
 }
 
 /// Partial sums a sum over pairs is split into.
-const LANES: usize = 8;
+pub const LANES: usize = 8;
 
 /// The sum of `x` in a fixed order that vectorises: element k is added to partial sum
 /// k mod 8, and the partial sums are combined pairwise. A sequential sum is one chain of

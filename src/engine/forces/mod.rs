@@ -146,6 +146,10 @@ const SCALARS: usize = 9;
 /// them for every candidate). A multiple of `simd::sum`'s lanes, so that sums carried
 /// from block to block are those of one sum over all the terms.
 const BLOCK: usize = 64;
+const _: () = assert!(
+    BLOCK.is_multiple_of(simd::LANES),
+    "blocks must hold whole lanes"
+);
 
 /// One thread's working space for the hydro sums of a particle: a block of its
 /// neighbours' inputs, copied out by field, and the pair terms the pair loop leaves.
