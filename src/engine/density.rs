@@ -483,7 +483,10 @@ mod tests {
         let a: Vec<[f64; D]> = (0..x.len())
             .map(|j| std::array::from_fn(|k| wobble(j + 5, k)))
             .collect();
+        // Also each pair's v_ab . grad W and v_ab x grad W, which the sums' trace and
+        // antisymmetric part give to round-off, and the size that bounds it.
         let (mut div_a, mut grad_v) = (0.0, [[0.0; 3]; 3]);
+        let (mut div, mut curl, mut size) = (0.0, [0.0; 3], 0.0);
         for ((&j, dx), (&r, &r2)) in near.j.iter().zip(&near.dx).zip(near.r.iter().zip(&near.r2)) {
             if !(r2 < r2max && r2 > 0.0) {
                 continue;
@@ -498,23 +501,12 @@ mod tests {
                     grad_v[k][l] += vab[k] * grad[l];
                 }
             }
-        }
-        // div v and curl v from the same sums, and against one pass that adds each pair's
-        // v_ab . grad W and v_ab x grad W: the same to round-off.
-        let (mut div, mut curl) = (0.0, [0.0; 3]);
-        let mut size = 0.0;
-        for (&j, dx) in near.j.iter().zip(&near.dx) {
-            let (j, r) = (j as usize, vec::norm2(dx).sqrt());
-            if r < K::RADIUS * h && r > 0.0 {
-                let grad: [f64; D] = dx.map(|c| c / r * m[j] * kernel_terms::<D, K>(r, h).dw_dr);
-                let vab = vec::sub(&v[0], &v[j]);
-                div += vec::dot(&vab, &grad);
-                let c = vec::cross3(&vab, &grad);
-                for k in 0..3 {
-                    curl[k] += c[k];
-                }
-                size += vec::norm2(&vab).sqrt() * vec::norm2(&grad).sqrt();
+            div += vec::dot(&vab, &grad);
+            let c = vec::cross3(&vab, &grad);
+            for k in 0..3 {
+                curl[k] += c[k];
             }
+            size += vec::norm2(&vab).sqrt() * vec::norm2(&grad).sqrt();
         }
         let all = sums_at::<D, K>(0, h, &m, &v, &a, &mut near);
         assert_eq!(bits((all.rho, all.drho_dh)), want, "{}", K::NAME);

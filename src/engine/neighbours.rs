@@ -306,7 +306,7 @@ impl<const D: usize> Scratch<D> {
                 add_squares(r2, cx, first, |xb| xk - xb);
             }
         }
-        let tests = Tests {
+        let filter = Filter {
             cand: &self.cand,
             ch: &self.ch,
             r2: &self.r2,
@@ -314,7 +314,7 @@ impl<const D: usize> Scratch<D> {
             ha,
             reach,
         };
-        let n = compact(tests, &mut self.kept);
+        let n = compact(filter, &mut self.kept);
         list.extend_from_slice(&self.kept[..n]);
     }
 }
@@ -340,7 +340,7 @@ fn add_squares(r2: &mut [f64], cx: &[f64], first: bool, d: impl Fn(f64) -> f64) 
 /// What the filter tests for one particle a: the leaf's candidates, their h and their
 /// squared separations from a, a's h and the lists' reach.
 #[derive(Clone, Copy)]
-struct Tests<'s> {
+struct Filter<'s> {
     cand: &'s [u32],
     ch: &'s [f64],
     r2: &'s [f64],
@@ -354,7 +354,7 @@ struct Tests<'s> {
 /// `cand`. Four candidates a step on AVX2, where the CPU has it (`compact_avx2`), the
 /// same list either way.
 #[inline(always)]
-fn compact(t: Tests, kept: &mut [u32]) -> usize {
+fn compact(t: Filter, kept: &mut [u32]) -> usize {
     #[cfg(target_arch = "x86_64")]
     if simd::has_avx2() {
         // SAFETY: the CPU supports AVX2, checked just above.
@@ -369,7 +369,7 @@ fn compact(t: Tests, kept: &mut [u32]) -> usize {
 /// ones (a kept/dropped branch per candidate would be mispredicted about a third of the
 /// time).
 #[inline(always)]
-fn compact_from(t: Tests, start: usize, mut n: usize, kept: &mut [u32]) -> usize {
+fn compact_from(t: Filter, start: usize, mut n: usize, kept: &mut [u32]) -> usize {
     let (a, ha, reach) = (t.a, t.ha, t.reach);
     let tested = t.cand[start..]
         .iter()
@@ -421,7 +421,7 @@ const COMPRESS_LANES: [[u8; 16]; 16] = {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn compact_avx2(t: Tests, kept: &mut [u32]) -> usize {
+unsafe fn compact_avx2(t: Filter, kept: &mut [u32]) -> usize {
     use std::arch::x86_64::*;
     let (cand, ch, r2) = (t.cand, t.ch, t.r2);
     let len = cand.len();
@@ -787,7 +787,7 @@ mod tests {
                 })
                 .collect();
             let (mut got, mut want) = (vec![0; len], vec![0; len]);
-            let tests = Tests {
+            let filter = Filter {
                 cand: &cand,
                 ch: &ch,
                 r2: &r2,
@@ -795,8 +795,8 @@ mod tests {
                 ha,
                 reach,
             };
-            let n_got = compact(tests, &mut got);
-            let n_want = compact_from(tests, 0, 0, &mut want);
+            let n_got = compact(filter, &mut got);
+            let n_want = compact_from(filter, 0, 0, &mut want);
             assert_eq!(got[..n_got], want[..n_want], "length {len}");
             if len >= 31 {
                 assert!(n_want > 2 && n_want + 2 < len, "{n_want} of {len}");
