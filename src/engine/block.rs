@@ -207,33 +207,33 @@ impl Blocks {
                 bin[i]
             }
         });
-        // Saitoh & Makino (2009): each active particle within LIMIT bins of the
-        // smallest bin among its neighbours (their new bins if active, else current).
-        let want = &self.want;
+        // One pass over each active particle's list, for the limiter and then, while the
+        // list is in cache, the wake-up (5 % of a Sedov run as two passes).
+        let (want, wake) = (&self.want, &self.wake);
         self.bin.par_iter_mut().enumerate().for_each(|(a, b)| {
-            if active[a] {
-                let ngb = lists.of(a).iter().map(|&j| want[j as usize]).min();
-                *b = ngb.map_or(want[a], |m| want[a].min(m + LIMIT));
+            if !active[a] {
+                return;
+            }
+            let list = lists.of(a);
+            // Saitoh & Makino (2009): within LIMIT bins of the smallest bin among the
+            // neighbours (their new bins if active, else current).
+            let ngb = list.iter().map(|&j| want[j as usize]).min();
+            *b = ngb.map_or(want[a], |m| want[a].min(m + LIMIT));
+            // Durier & Dalla Vecchia (2012): wake inactive neighbours more than LIMIT
+            // bins above it.
+            for &j in list {
+                if !active[j as usize] {
+                    wake[j as usize].fetch_min(*b + LIMIT, Ordering::Relaxed);
+                }
             }
         });
         // Bins are relative to the tick: at a synchronisation, to the block that ends
         // (the next one re-bins them), so only inside a block must they be whole ticks.
+        // (A failure ends the run, so the wake-ups left in `wake` are never read.)
         let synced = self.synchronised();
         if let Some(i) = (0..active.len()).find(|&i| !synced && active[i] && self.bin[i] < 0) {
             return Err(i);
         }
-        // Durier & Dalla Vecchia (2012): wake inactive neighbours more than LIMIT bins
-        // above an active particle.
-        let (bin, wake) = (&self.bin, &self.wake);
-        (0..active.len()).into_par_iter().for_each(|a| {
-            if active[a] {
-                for &j in lists.of(a) {
-                    if !active[j as usize] {
-                        wake[j as usize].fetch_min(bin[a] + LIMIT, Ordering::Relaxed);
-                    }
-                }
-            }
-        });
         let now = self.now;
         let Blocks {
             start,

@@ -82,6 +82,46 @@ impl<const D: usize> Tree<D> {
         }
     }
 
+    /// Fits every node's box and largest h to moved particles, keeping which particles
+    /// each leaf holds: O(N) with no partition, where `build` sorts. The walks stay exact
+    /// (a box bounds its particles, however they moved), only less tight as particles
+    /// drift from the leaves they were split into.
+    ///
+    /// Returns false, with the tree left for `build`, if the tree holds another number of
+    /// particles or some leaf has come to span half a periodic length (a particle wrapped
+    /// across a face): its box would then reach across the whole domain, and so would
+    /// every box above it.
+    pub fn refit(&mut self, space: &Space<D>, x: &[[f64; D]], h: &[f64]) -> bool {
+        if x.is_empty() || self.order.len() != x.len() {
+            return false;
+        }
+        for n in (0..self.nodes.len()).rev() {
+            let node = self.nodes[n];
+            let (lo, hi) = if node.left == 0 {
+                let (lo, hi) = bounds(x, &self.order[node.start as usize..node.end as usize]);
+                let wide =
+                    (0..D).any(|k| space.periodic[k] && hi[k] - lo[k] >= 0.5 * space.size[k]);
+                if wide {
+                    return false;
+                }
+                (lo, hi)
+            } else {
+                let (l, r) = (
+                    &self.nodes[node.left as usize],
+                    &self.nodes[node.right as usize],
+                );
+                (
+                    std::array::from_fn(|k| l.lo[k].min(r.lo[k])),
+                    std::array::from_fn(|k| l.hi[k].max(r.hi[k])),
+                )
+            };
+            self.nodes[n].lo = lo;
+            self.nodes[n].hi = hi;
+        }
+        self.refit_h(h);
+        true
+    }
+
     /// Largest h in the tree.
     pub fn hmax(&self) -> f64 {
         self.nodes.first().map_or(0.0, |n| n.hmax)
@@ -737,6 +777,42 @@ mod tests {
             want.retain(|&j| j as usize != i);
             assert_eq!(got, want, "particle {i}");
         }
+    }
+
+    /// After particles move (by up to 5 h, h changed too), a refitted tree finds the
+    /// brute-force lists; a particle carried across a periodic face makes its leaf span
+    /// the box, and the refit then asks for a build.
+    #[test]
+    fn refitted_tree_finds_the_lists_of_moved_particles() {
+        let n = 1500;
+        let (mut x, mut h, mut tree, space) = random_set::<3>(n, 13, [true, false, true], 0.0005);
+        let mut rng = crate::scenes::lattice::Lcg(29);
+        for (xi, hi) in x.iter_mut().zip(&mut h) {
+            *hi = 0.01 * (0.5 + rng.next_f64());
+            for c in xi.iter_mut() {
+                *c = (*c + 0.1 * (rng.next_f64() - 0.5)).clamp(0.0, 1.0 - 1e-12);
+            }
+        }
+        assert!(tree.refit(&space, &x, &h));
+        let mut lists = Lists::default();
+        lists.build(&tree, &space, &x, &h, 2.4);
+        for i in 0..n {
+            let mut got = lists.of(i).to_vec();
+            got.sort();
+            let mut want = brute_force(&space, &x[i], 2.4 * h[i], 2.4, &x, &h);
+            want.retain(|&j| j as usize != i);
+            assert_eq!(got, want, "particle {i}");
+        }
+        // The particle nearest the lower z face, wrapped to just below the upper one.
+        let low = (0..n).min_by(|&a, &b| x[a][2].total_cmp(&x[b][2])).unwrap();
+        x[low][2] = 1.0 - 1e-9;
+        assert!(!tree.refit(&space, &x, &h));
+        // Along the direction that is not periodic the box just grows.
+        x[low][2] = 0.0;
+        let low = (0..n).min_by(|&a, &b| x[a][1].total_cmp(&x[b][1])).unwrap();
+        x[low][1] = 1.0 - 1e-9;
+        assert!(tree.refit(&space, &x, &h));
+        assert!(!tree.refit(&space, &x[1..], &h[1..]));
     }
 
     /// Block timesteps: the active particles' lists are the brute-force sets, the others

@@ -107,6 +107,12 @@ pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD
     fin: Vec<ForceIn<D>>,
     fout: Vec<ForceOut<D>>,
     tree: Tree<D>,
+    /// The tree must be built afresh at the next evaluation rather than refitted: at the
+    /// start, after a sort (its order names particles by index) and after a step that
+    /// landed on a target time. Snapshots, and so restarts, happen only there, and a
+    /// restarted engine builds its first tree: a run and its restart then walk the same
+    /// trees, and so sum neighbours in the same order, to the bit.
+    tree_stale: bool,
     lists: Lists,
     /// The last sort into Morton order (scratch between sorts).
     sort: Permutation,
@@ -247,6 +253,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             fin: vec![ForceIn::default(); n],
             fout: vec![ForceOut::default(); n],
             tree: Tree::default(),
+            tree_stale: true,
             lists: Lists::default(),
             sort: Permutation::default(),
             mag,
@@ -294,7 +301,11 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// current positions, `dt(i)` being the step particle i just completed (0 at the
     /// start).
     fn evaluate(&mut self, dt: impl Fn(usize) -> f64 + Sync) -> Result<(), EngineError> {
-        self.tree.build(&self.x, &self.h);
+        // Refitted between sorts: the partition of a build was 3 % of a 3D Sod run and
+        // 7 % of a Sedov run with block steps, which re-walk few particles a base step.
+        if std::mem::take(&mut self.tree_stale) || !self.tree.refit(&self.space, &self.x, &self.h) {
+            self.tree.build(&self.x, &self.h);
+        }
         self.build_lists();
         self.density()?;
         // The lists cover the force pass unless some h grew past the margin.
@@ -352,6 +363,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// an argument for being left out. The tree and lists are rebuilt by the next
     /// evaluation, which every step begins with.
     fn sort_in_memory(&mut self) {
+        self.tree_stale = true;
         self.sort.morton(&self.x);
         let p = &self.sort;
         if p.is_identity() {
@@ -636,6 +648,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         b.advance(next, n_active);
         self.clock.t = b.time(next);
         self.clock.step += 1;
+        self.tree_stale |= b.synchronised();
         self.check_finite()?;
         self.assign_steps(b)?;
         self.clock.dt_next = if b.synchronised() {
@@ -775,6 +788,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> Simul
         self.final_kick(|_| half);
         self.clock.t = if last { t_target } else { self.clock.t + dt };
         self.clock.step += 1;
+        self.tree_stale |= last;
         self.check_finite()?;
         self.clock.dt_next = self.timestep();
         Ok(())
