@@ -12,6 +12,9 @@ use rayon::prelude::*;
 use super::simd;
 use super::space::Space;
 
+mod reuse;
+pub use reuse::{Reuse, GROWTH};
+
 /// Leaves hold at most this many particles (at least half as many): small enough to prune
 /// well, large enough that the walk and the copies of candidates, once per leaf, stay
 /// small against the filter, once per particle. 16 since the filter's kept list is built
@@ -122,6 +125,11 @@ impl<const D: usize> Tree<D> {
         true
     }
 
+    /// The leaves, in node order (which is the order of their slots).
+    fn leaves(&self) -> impl Iterator<Item = &Node<D>> {
+        self.nodes.iter().filter(|node| node.left == 0)
+    }
+
     /// Largest h in the tree.
     pub fn hmax(&self) -> f64 {
         self.nodes.first().map_or(0.0, |n| n.hmax)
@@ -218,6 +226,38 @@ impl Lists {
         reach: f64,
         active: impl Fn(usize) -> bool + Sync,
     ) {
+        self.build_where(tree, space, x, h, reach, |_| true, active);
+    }
+
+    /// As `build`, for the leaves whose `stale` flag is set (by their order in the tree,
+    /// as `Reuse::stale`), the others' lists kept as they are. The tree must have been
+    /// refitted, not built, since those lists were made: they are stored by slot.
+    pub fn build_stale<const D: usize>(
+        &mut self,
+        tree: &Tree<D>,
+        space: &Space<D>,
+        x: &[[f64; D]],
+        h: &[f64],
+        reach: f64,
+        stale: &[bool],
+    ) {
+        self.build_where(tree, space, x, h, reach, |leaf| stale[leaf], |_| true);
+    }
+
+    /// The lists of the particles a with `active(a)` in the leaves with `walk(leaf)`; in
+    /// those leaves the other particles' lists are emptied, and other leaves are left
+    /// alone.
+    #[allow(clippy::too_many_arguments)]
+    fn build_where<const D: usize>(
+        &mut self,
+        tree: &Tree<D>,
+        space: &Space<D>,
+        x: &[[f64; D]],
+        h: &[f64],
+        reach: f64,
+        walk: impl Fn(usize) -> bool + Sync,
+        active: impl Fn(usize) -> bool + Sync,
+    ) {
         let n = x.len();
         self.slot_of.resize(n, 0);
         for (slot, &i) in tree.order.iter().enumerate() {
@@ -229,9 +269,11 @@ impl Lists {
         // A split leaves at least LEAF_SIZE / 2 particles a side.
         let mut work = Vec::with_capacity(n / (LEAF_SIZE / 2) + 1);
         let mut rest: &mut [Vec<u32>] = &mut self.lists;
-        for leaf in tree.nodes.iter().filter(|node| node.left == 0) {
+        for (l, leaf) in tree.leaves().enumerate() {
             let (head, tail) = rest.split_at_mut((leaf.end - leaf.start) as usize);
-            work.push((leaf, head));
+            if walk(l) {
+                work.push((leaf, head));
+            }
             rest = tail;
         }
         work.into_par_iter()
@@ -729,7 +771,7 @@ mod tests {
 
     /// `n` random points in the unit box, with smoothing lengths spanning a factor of 100
     /// (as in a Sedov blast), the tree over them, and the space.
-    fn random_set<const D: usize>(
+    pub(super) fn random_set<const D: usize>(
         n: usize,
         seed: u64,
         periodic: [bool; D],

@@ -32,7 +32,7 @@ use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
 use super::kernel::Kernel;
 use super::magnetic::MagneticState;
-use super::neighbours::{Lists, Tree};
+use super::neighbours::{Lists, Reuse, Tree, GROWTH};
 use super::order::Permutation;
 use super::space::Space;
 use super::state::{
@@ -81,9 +81,10 @@ pub trait Simulation: Send {
     fn divergence_b(&self) -> DivergenceB;
 }
 
-/// Search radius of the density pass, relative to the support R h of the starting h:
-/// room for h to grow by this factor within one step without a second search
-/// (public for the loop benchmark, which builds the same lists).
+/// Reach of the candidate lists, relative to the support R h of the starting h: room
+/// for h to grow within one step without a second search, and (with global steps) for
+/// particles to move while a leaf keeps its lists (`neighbours::Reuse`); public for the
+/// loop benchmark, which builds the same lists.
 pub const SEARCH_MARGIN: f64 = 1.1;
 
 pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> {
@@ -114,6 +115,9 @@ pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD
     /// trees, and so sum neighbours in the same order, to the bit.
     tree_stale: bool,
     lists: Lists,
+    /// Which leaves keep their lists from step to step (global steps only: with block
+    /// steps the active particles change, and each step builds theirs).
+    reuse: Reuse<D>,
     /// The last sort into Morton order (scratch between sorts).
     sort: Permutation,
     /// B, psi/c_h and the out-of-plane velocities; empty unless MHD.
@@ -255,6 +259,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             tree: Tree::default(),
             tree_stale: true,
             lists: Lists::default(),
+            reuse: Reuse::default(),
             sort: Permutation::default(),
             mag,
             active: vec![true; n],
@@ -303,25 +308,39 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     fn evaluate(&mut self, dt: impl Fn(usize) -> f64 + Sync) -> Result<(), EngineError> {
         // Refitted between sorts: the partition of a build was 3 % of a 3D Sod run and
         // 7 % of a Sedov run with block steps, which re-walk few particles a base step.
-        if std::mem::take(&mut self.tree_stale) || !self.tree.refit(&self.space, &self.x, &self.h) {
+        let built =
+            std::mem::take(&mut self.tree_stale) || !self.tree.refit(&self.space, &self.x, &self.h);
+        if built {
             self.tree.build(&self.x, &self.h);
         }
-        self.build_lists();
+        let reach = SEARCH_MARGIN * K::RADIUS;
+        let block = self.params.block;
+        if built && !block {
+            self.reuse.start(&self.tree, &self.x, &self.h, reach);
+        } else if !block {
+            let (tree, space, x, h) = (&self.tree, &self.space, &self.x, &self.h);
+            self.reuse.plan(tree, space, x, h, reach, K::RADIUS);
+        }
+        self.build_lists(false);
         self.density()?;
-        // The lists cover the force pass unless some h grew past the margin.
+        // The lists cover the force pass unless some h grew past what they allow for.
+        let growth = if block { SEARCH_MARGIN } else { GROWTH };
         let grew = self
             .h
             .iter()
             .zip(&self.dens)
             .zip(&self.active)
-            .any(|((h0, d), &active)| active && d.h > SEARCH_MARGIN * h0);
+            .any(|((h0, d), &active)| active && d.h > growth * h0);
         for (h, d) in self.h.iter_mut().zip(&self.dens) {
             *h = d.h;
         }
         self.tree.refit_h(&self.h);
+        if !block {
+            self.reuse.note_h(&self.h);
+        }
         self.check_support()?;
         if grew {
-            self.build_lists();
+            self.build_lists(true);
         }
         self.prepare_forces(dt);
         let diss = self.params.dissipation;
@@ -394,24 +413,29 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         }
     }
 
-    /// The step's candidate lists: of every particle with global steps, of the active
-    /// ones with block steps.
-    fn build_lists(&mut self) {
+    /// The step's candidate lists: of the active particles with block steps; with
+    /// global steps, of the leaves that `reuse` finds stale, or of every particle if
+    /// `all`.
+    fn build_lists(&mut self, all: bool) {
         let reach = SEARCH_MARGIN * K::RADIUS;
         let (tree, space, x, h) = (&self.tree, &self.space, &self.x, &self.h);
         if self.params.block {
             let active = &self.active;
             self.lists
                 .build_active(tree, space, x, h, reach, |i| active[i]);
-        } else {
+        } else if all {
             self.lists.build(tree, space, x, h, reach);
+        } else {
+            let stale = self.reuse.stale();
+            self.lists.build_stale(tree, space, x, h, reach, stale);
         }
     }
 
     fn density(&mut self) -> Result<(), EngineError> {
         let (space, tree, lists) = (&self.space, &self.tree, &self.lists);
         let (x, v, m, h) = (&self.x, &self.v, &self.m, &self.h);
-        let (acc, active) = (&self.acc, &self.active);
+        let (acc, active, reuse) = (&self.acc, &self.active, &self.reuse);
+        let block = self.params.block;
         let (hfact, tol) = (self.params.hfact, self.params.h_tolerance);
         let results: Result<(), usize> = self.dens.par_iter_mut().enumerate().try_for_each_init(
             || (density::Near::default(), Vec::new()),
@@ -419,8 +443,13 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 if !active[i] {
                     return Ok(());
                 }
-                // The step's lists hold every b within SEARCH_MARGIN R h_a (old h).
-                let mut radius = SEARCH_MARGIN * K::RADIUS * h[i];
+                // The step's lists hold every b within SEARCH_MARGIN R h_a (old h), or
+                // within what `reuse` found of it if kept from an earlier step.
+                let mut radius = if block {
+                    SEARCH_MARGIN * K::RADIUS * h[i]
+                } else {
+                    reuse.radius(i)
+                };
                 near.fill(space, i, x, m, lists.of(i));
                 let mut guess = h[i];
                 for _ in 0..20 {
