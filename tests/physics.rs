@@ -115,6 +115,13 @@ fn check_restart(scene: &str, sets: &[&str]) {
 #[test]
 fn a_resumed_run_is_bitwise_identical_to_an_uninterrupted_one() {
     check_restart("sod", &["resolution=200", "snapshot_interval=0.05"]);
+    // A shear flow, whose particles pass each other: the refitted tree's leaves then
+    // differ from a tree built afresh, and the kept lists from lists made anew, so the
+    // resumed run matches only if its run, too, built both where it was resumed.
+    check_restart(
+        "kelvin_helmholtz",
+        &["resolution=32", "t_end=0.2", "snapshot_interval=0.05"],
+    );
 }
 
 #[test]
@@ -132,6 +139,18 @@ fn a_resumed_block_step_run_is_bitwise_identical_to_an_uninterrupted_one() {
         &[
             "resolution=200",
             "snapshot_interval=0.025",
+            "timestepping=block",
+        ],
+    );
+    // A 2D blast, whose refitted tree differs from one built afresh (as the shear flow
+    // above).
+    check_restart(
+        "sedov",
+        &[
+            "dim=2",
+            "resolution=32",
+            "t_end=0.04",
+            "snapshot_interval=0.01",
             "timestepping=block",
         ],
     );
