@@ -805,20 +805,31 @@ mod tests {
         }
     }
 
+    /// The lists of reach 2.4 max(h_a, h_b) built on `tree` are those of the O(N^2)
+    /// search.
+    fn assert_lists_are_brute_force<const D: usize>(
+        tree: &Tree<D>,
+        space: &Space<D>,
+        x: &[[f64; D]],
+        h: &[f64],
+    ) {
+        let mut lists = Lists::default();
+        lists.build(tree, space, x, h, 2.4);
+        for i in 0..x.len() {
+            let mut got = lists.of(i).to_vec();
+            got.sort();
+            let mut want = brute_force(space, &x[i], 2.4 * h[i], 2.4, x, h);
+            want.retain(|&j| j as usize != i);
+            assert_eq!(got, want, "particle {i}");
+        }
+    }
+
     /// `h_min` 0.002 gives supports up to half the box (the exact-wrap path of the
     /// filter), 0.0005 supports small against it (the image-shift path).
     fn check_lists<const D: usize>(periodic: [bool; D], h_min: f64) {
         let n = 1500;
         let (x, h, tree, space) = random_set::<D>(n, 11, periodic, h_min);
-        let mut lists = Lists::default();
-        lists.build(&tree, &space, &x, &h, 2.4);
-        for i in 0..n {
-            let mut got = lists.of(i).to_vec();
-            got.sort();
-            let mut want = brute_force(&space, &x[i], 2.4 * h[i], 2.4, &x, &h);
-            want.retain(|&j| j as usize != i);
-            assert_eq!(got, want, "particle {i}");
-        }
+        assert_lists_are_brute_force(&tree, &space, &x, &h);
     }
 
     /// After particles move (by up to 5 h, h changed too), a refitted tree finds the
@@ -836,15 +847,7 @@ mod tests {
             }
         }
         assert!(tree.refit(&space, &x, &h));
-        let mut lists = Lists::default();
-        lists.build(&tree, &space, &x, &h, 2.4);
-        for i in 0..n {
-            let mut got = lists.of(i).to_vec();
-            got.sort();
-            let mut want = brute_force(&space, &x[i], 2.4 * h[i], 2.4, &x, &h);
-            want.retain(|&j| j as usize != i);
-            assert_eq!(got, want, "particle {i}");
-        }
+        assert_lists_are_brute_force(&tree, &space, &x, &h);
         // The particle nearest the lower z face, wrapped to just below the upper one.
         let low = (0..n).min_by(|&a, &b| x[a][2].total_cmp(&x[b][2])).unwrap();
         x[low][2] = 1.0 - 1e-9;
