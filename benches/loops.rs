@@ -21,7 +21,7 @@ use spmhd::engine::density::{self, DensityState, KernelScale, Near};
 use spmhd::engine::eos::{Adiabatic, Eos};
 use spmhd::engine::forces::{self, hydro::ForceIn, ForceOut};
 use spmhd::engine::kernel::{Kernel, M4};
-use spmhd::engine::neighbours::{Lists, Tree};
+use spmhd::engine::neighbours::{Lists, Search, Tree};
 use spmhd::engine::order::Permutation;
 use spmhd::engine::sim::SEARCH_MARGIN;
 use spmhd::engine::space::Space;
@@ -60,7 +60,8 @@ fn loops(c: &mut Criterion) {
     let mut tree = Tree::default();
     let mut lists = Lists::default();
     tree.build(&p.x, &p.h);
-    lists.build(&tree, &set.space, &p.x, &p.h, reach);
+    let search = Search::new(&tree, &set.space, &p.x, &p.h);
+    lists.build(search, reach);
 
     let mut g = c.benchmark_group(format!("sod3d_{n}"));
     g.sample_size(10)
@@ -88,7 +89,8 @@ fn loops(c: &mut Criterion) {
     g.bench_function("neighbours", |b| {
         b.iter(|| {
             tree.build(&p.x, &p.h);
-            lists.build(&tree, &set.space, &p.x, &p.h, reach);
+            let search = Search::new(&tree, &set.space, &p.x, &p.h);
+            lists.build(search, reach);
         })
     });
 

@@ -180,6 +180,22 @@ impl<const D: usize> Tree<D> {
     }
 }
 
+/// What a list build searches: a tree and the particles it was built or refitted over,
+/// with their h.
+#[derive(Debug, Clone, Copy)]
+pub struct Search<'a, const D: usize> {
+    pub tree: &'a Tree<D>,
+    pub space: &'a Space<D>,
+    pub x: &'a [[f64; D]],
+    pub h: &'a [f64],
+}
+
+impl<'a, const D: usize> Search<'a, D> {
+    pub fn new(tree: &'a Tree<D>, space: &'a Space<D>, x: &'a [[f64; D]], h: &'a [f64]) -> Self {
+        Search { tree, space, x, h }
+    }
+}
+
 /// Candidate neighbours of every particle, found with one tree walk per leaf (not per
 /// particle) and reused by the density and force passes of a step. Lists are kept in
 /// reused buffers; a build allocates only the per-step leaf index and one scratch per
@@ -203,15 +219,8 @@ impl Lists {
     }
 
     /// For each particle a, every b != a with |x_a - x_b| < reach max(h_a, h_b).
-    pub fn build<const D: usize>(
-        &mut self,
-        tree: &Tree<D>,
-        space: &Space<D>,
-        x: &[[f64; D]],
-        h: &[f64],
-        reach: f64,
-    ) {
-        self.build_active(tree, space, x, h, reach, |_| true);
+    pub fn build<const D: usize>(&mut self, search: Search<D>, reach: f64) {
+        self.build_active(search, reach, |_| true);
     }
 
     /// As `build`, for the particles a with `active(a)` only (block timesteps): leaves
@@ -219,45 +228,31 @@ impl Lists {
     /// left empty.
     pub fn build_active<const D: usize>(
         &mut self,
-        tree: &Tree<D>,
-        space: &Space<D>,
-        x: &[[f64; D]],
-        h: &[f64],
+        search: Search<D>,
         reach: f64,
         active: impl Fn(usize) -> bool + Sync,
     ) {
-        self.build_where(tree, space, x, h, reach, |_| true, active);
+        self.build_where(search, reach, |_| true, active);
     }
 
     /// As `build`, for the leaves whose `stale` flag is set (by their order in the tree,
     /// as `Reuse::stale`), the others' lists kept as they are. The tree must have been
     /// refitted, not built, since those lists were made: they are stored by slot.
-    pub fn build_stale<const D: usize>(
-        &mut self,
-        tree: &Tree<D>,
-        space: &Space<D>,
-        x: &[[f64; D]],
-        h: &[f64],
-        reach: f64,
-        stale: &[bool],
-    ) {
-        self.build_where(tree, space, x, h, reach, |leaf| stale[leaf], |_| true);
+    pub fn build_stale<const D: usize>(&mut self, search: Search<D>, reach: f64, stale: &[bool]) {
+        self.build_where(search, reach, |leaf| stale[leaf], |_| true);
     }
 
     /// The lists of the particles a with `active(a)` in the leaves with `walk(leaf)`; in
     /// those leaves the other particles' lists are emptied, and other leaves are left
     /// alone.
-    #[allow(clippy::too_many_arguments)]
     fn build_where<const D: usize>(
         &mut self,
-        tree: &Tree<D>,
-        space: &Space<D>,
-        x: &[[f64; D]],
-        h: &[f64],
+        search: Search<D>,
         reach: f64,
         walk: impl Fn(usize) -> bool + Sync,
         active: impl Fn(usize) -> bool + Sync,
     ) {
+        let Search { tree, space, x, h } = search;
         let n = x.len();
         self.slot_of.resize(n, 0);
         for (slot, &i) in tree.order.iter().enumerate() {
@@ -814,7 +809,7 @@ mod tests {
         h: &[f64],
     ) {
         let mut lists = Lists::default();
-        lists.build(tree, space, x, h, 2.4);
+        lists.build(Search::new(tree, space, x, h), 2.4);
         for i in 0..x.len() {
             let mut got = lists.of(i).to_vec();
             got.sort();
@@ -867,10 +862,10 @@ mod tests {
         let n = 1200;
         let (x, h, tree, space) = random_set::<3>(n, 5, [true, false, true], 0.0005);
         let mut lists = Lists::default();
-        lists.build(&tree, &space, &x, &h, 2.4);
+        lists.build(Search::new(&tree, &space, &x, &h), 2.4);
         let mut rng = crate::scenes::lattice::Lcg(3);
         let active: Vec<bool> = (0..n).map(|_| rng.next_f64() < 0.3).collect();
-        lists.build_active(&tree, &space, &x, &h, 2.4, |i| active[i]);
+        lists.build_active(Search::new(&tree, &space, &x, &h), 2.4, |i| active[i]);
         for i in 0..n {
             let mut got = lists.of(i).to_vec();
             got.sort();

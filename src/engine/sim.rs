@@ -32,7 +32,7 @@ use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
 use super::kernel::Kernel;
 use super::magnetic::MagneticState;
-use super::neighbours::{Lists, Reuse, Tree, GROWTH};
+use super::neighbours::{Lists, Reuse, Search, Tree, GROWTH};
 use super::order::Permutation;
 use super::space::Space;
 use super::state::{
@@ -318,8 +318,8 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         if built && !block {
             self.reuse.start(&self.tree, &self.x, &self.h, reach);
         } else if !block {
-            let (tree, space, x, h) = (&self.tree, &self.space, &self.x, &self.h);
-            self.reuse.plan(tree, space, x, h, reach, K::RADIUS);
+            let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
+            self.reuse.plan(search, reach, K::RADIUS);
         }
         self.build_lists(false);
         self.density()?;
@@ -418,16 +418,14 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// `all`.
     fn build_lists(&mut self, all: bool) {
         let reach = SEARCH_MARGIN * K::RADIUS;
-        let (tree, space, x, h) = (&self.tree, &self.space, &self.x, &self.h);
+        let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
         if self.params.block {
             let active = &self.active;
-            self.lists
-                .build_active(tree, space, x, h, reach, |i| active[i]);
+            self.lists.build_active(search, reach, |i| active[i]);
         } else if all {
-            self.lists.build(tree, space, x, h, reach);
+            self.lists.build(search, reach);
         } else {
-            let stale = self.reuse.stale();
-            self.lists.build_stale(tree, space, x, h, reach, stale);
+            self.lists.build_stale(search, reach, self.reuse.stale());
         }
     }
 

@@ -418,7 +418,7 @@ fn gather_mhd<const D: usize, K: Kernel, const COND: bool>(
 mod tests {
     use super::*;
     use crate::engine::kernel::{WendlandC4, M4};
-    use crate::engine::neighbours::Tree;
+    use crate::engine::neighbours::{Search, Tree};
 
     /// A jittered periodic box of particles with varied h, velocities and pressures.
     fn particles<const D: usize, K: Kernel>(n: usize) -> (Space<D>, Vec<ForceIn<D>>, Lists) {
@@ -450,7 +450,8 @@ mod tests {
         let mut tree = Tree::default();
         tree.build(&x, &h);
         let mut lists = Lists::default();
-        lists.build(&tree, &space, &x, &h, 1.1 * K::RADIUS);
+        let search = Search::new(&tree, &space, &x, &h);
+        lists.build(search, 1.1 * K::RADIUS);
         (space, input, lists)
     }
 

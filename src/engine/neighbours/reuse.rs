@@ -30,7 +30,7 @@
 
 use rayon::prelude::*;
 
-use super::{box_gap2, Space, Tree};
+use super::{box_gap2, Search, Space, Tree};
 
 /// How much an h may grow in one density pass and leave the kept lists complete; the
 /// engine rebuilds every list after a pass in which some h grew more. The lists' margin
@@ -84,15 +84,8 @@ impl<const D: usize> Reuse<D> {
     /// Which leaves keep their lists at the current positions and h (the h of the
     /// lists' build; the density pass may grow them by `GROWTH`), for a tree refitted
     /// since `start`; `reach` and `support` in units of h, as for `Lists`.
-    pub fn plan(
-        &mut self,
-        tree: &Tree<D>,
-        space: &Space<D>,
-        x: &[[f64; D]],
-        h: &[f64],
-        reach: f64,
-        support: f64,
-    ) {
+    pub fn plan(&mut self, search: Search<D>, reach: f64, support: f64) {
+        let Search { tree, space, x, h } = search;
         let origin = &self.origin;
         self.moved
             .par_iter_mut()
@@ -223,7 +216,7 @@ mod tests {
         tree.refit_h(&h);
         let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
         reuse.start(&tree, &x, &h, reach);
-        lists.build_stale(&tree, &space, &x, &h, reach, reuse.stale());
+        lists.build_stale(Search::new(&tree, &space, &x, &h), reach, reuse.stale());
         let moving: Vec<bool> = x.iter().map(|xi| xi[0] < 0.2).collect();
         let (mut kept, mut rebuilt) = (0, 0);
         for step in 0..12 {
@@ -232,8 +225,8 @@ mod tests {
                 xi[1] += 0.01 * hi * (rng.next_f64() - 0.5);
             }
             assert!(tree.refit(&space, &x, &h));
-            reuse.plan(&tree, &space, &x, &h, reach, support);
-            lists.build_stale(&tree, &space, &x, &h, reach, reuse.stale());
+            reuse.plan(Search::new(&tree, &space, &x, &h), reach, support);
+            lists.build_stale(Search::new(&tree, &space, &x, &h), reach, reuse.stale());
             if step > 0 {
                 kept += reuse.stale().iter().filter(|&&s| !s).count();
                 rebuilt += reuse.stale().iter().filter(|&&s| s).count();
