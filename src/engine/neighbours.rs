@@ -1,9 +1,10 @@
 //! Neighbour search: a k-d tree over particle positions, with each node's largest
 //! smoothing length so that one walk finds every pair closer than max(R h_a, R h_b).
 //!
-//! The tree is rebuilt each step into reused buffers (no allocation once warm). Walks
-//! visit nodes in a fixed order, so each particle's neighbour list, and with it every
-//! sum over neighbours, has the same order on any number of threads. Handles periodic
+//! The tree is built into reused buffers (no allocation once warm) and refitted to the
+//! moved particles between builds (`Tree::refit`). Walks visit nodes in a fixed order,
+//! so each particle's neighbour list, and with it every sum over neighbours, has the
+//! same order on any number of threads. Handles periodic
 //! directions by the minimum image and is O(N log N) to build, O(N_neigh) a query, however
 //! much h varies across the run (Sedov: 100x).
 
@@ -197,7 +198,8 @@ impl<'a, const D: usize> Search<'a, D> {
 }
 
 /// Candidate neighbours of every particle, found with one tree walk per leaf (not per
-/// particle) and reused by the density and force passes of a step. Lists are kept in
+/// particle) and read by the density and force passes of a step; with global steps a
+/// leaf's lists may be kept for later steps (`Reuse`). Lists are kept in
 /// reused buffers; a build allocates only the per-step leaf index and one scratch per
 /// rayon job (a few dozen a build, not per particle).
 ///

@@ -315,11 +315,13 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         }
         let reach = SEARCH_MARGIN * K::RADIUS;
         let block = self.params.block;
-        if built && !block {
-            self.reuse.start(&self.tree, &self.x, &self.h, reach);
-        } else if !block {
-            let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
-            self.reuse.plan(search, reach, K::RADIUS);
+        if !block {
+            if built {
+                self.reuse.start(&self.tree, &self.x, &self.h, reach);
+            } else {
+                let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
+                self.reuse.plan(search, reach, K::RADIUS);
+            }
         }
         self.build_lists(false);
         self.density()?;
@@ -335,9 +337,6 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             *h = d.h;
         }
         self.tree.refit_h(&self.h);
-        if !block {
-            self.reuse.note_h(&self.h);
-        }
         self.check_support()?;
         if grew {
             self.build_lists(true);

@@ -191,8 +191,9 @@ impl<const D: usize> Columns<D> {
     /// `pa`, in the candidates' order, until the block is full; returns how many
     /// candidates it read. Each candidate is written at the next free row, and the row
     /// is kept only if the pair interacts, with no branch on which ones do. About a fifth
-    /// of the lists' candidates do not: the lists reach 1.1 R max(h_a, h_b) with the
-    /// step's starting h, the pairs R max(h_a, h_b) with the new.
+    /// of the lists' candidates do not: the lists reach 1.1 R max(h_a, h_b) with the h
+    /// and positions of their build (this step's start, or an earlier step's where a leaf
+    /// kept its lists), the pairs R max(h_a, h_b) with the new.
     #[inline(always)]
     fn gather<K: Kernel>(
         &mut self,

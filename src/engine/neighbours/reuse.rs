@@ -44,7 +44,9 @@ pub struct Reuse<const D: usize> {
     origin: Vec<[f64; D]>,
     /// u_c: the largest distance from its origin since.
     moved: Vec<f64>,
-    /// h_low,c: the smallest h since.
+    /// h_low,c: the smallest h since, taken at each `plan`. That sees every h a list was
+    /// built with: the h of the plan's own step, and the h of a density pass after it,
+    /// which is the next plan's.
     h_low: Vec<f64>,
     /// Per node: the largest u and the smallest slack below it.
     node_moved: Vec<f64>,
@@ -92,7 +94,7 @@ impl<const D: usize> Reuse<D> {
             .zip(self.h_low.par_iter_mut())
             .enumerate()
             .for_each(|(c, (u, low))| {
-                let d = super::super::vec::norm2(&space.separation(&x[c], &origin[c])).sqrt();
+                let d = crate::engine::vec::norm2(&space.separation(&x[c], &origin[c])).sqrt();
                 *u = u.max(d);
                 *low = low.min(h[c]);
             });
@@ -184,14 +186,6 @@ impl<const D: usize> Reuse<D> {
     pub fn radius(&self, i: usize) -> f64 {
         self.radius[i]
     }
-
-    /// Notes the h of a density pass (lists built from here on see them).
-    pub fn note_h(&mut self, h: &[f64]) {
-        self.h_low
-            .par_iter_mut()
-            .zip(h)
-            .for_each(|(low, &h)| *low = low.min(h));
-    }
 }
 
 #[cfg(test)]
@@ -256,7 +250,6 @@ mod tests {
             }
             h = grown;
             tree.refit_h(&h);
-            reuse.note_h(&h);
         }
         assert!(
             kept > rebuilt / 2 && rebuilt > 0,
