@@ -156,19 +156,19 @@ fn a_resumed_block_step_run_is_bitwise_identical_to_an_uninterrupted_one() {
     );
 }
 
-/// Measured order of the velocity error of a sound wave after one period.
-fn sound_wave_orders(dim: u8, kernel: &str, resolutions: [u32; 3]) -> Vec<f64> {
+/// Measured order of the velocity error of a sound wave after one period, with `extra`
+/// settings on top of the scene's own.
+fn sound_wave_orders(dim: u8, kernel: &str, resolutions: [u32; 3], extra: &[&str]) -> Vec<f64> {
     let errors: Vec<f64> = resolutions
         .iter()
         .map(|r| {
-            let s = run(&config(
-                "sound_wave",
-                &[
-                    &format!("dim={dim}"),
-                    &format!("resolution={r}"),
-                    &format!("kernel={kernel}"),
-                ],
-            ));
+            let mut sets = vec![
+                format!("dim={dim}"),
+                format!("resolution={r}"),
+                format!("kernel={kernel}"),
+            ];
+            sets.extend(extra.iter().map(|s| s.to_string()));
+            let s = run(&config("sound_wave", &sets));
             assert!(
                 s.conservation["momentum"] <= 1e-12,
                 "momentum drift {}",
@@ -183,8 +183,18 @@ fn sound_wave_orders(dim: u8, kernel: &str, resolutions: [u32; 3]) -> Vec<f64> {
 
 #[test]
 fn sound_wave_1d_converges_at_second_order() {
-    let orders = sound_wave_orders(1, "m4", [32, 64, 128]);
+    let orders = sound_wave_orders(1, "m4", [32, 64, 128], &[]);
     assert!(orders[1] >= 1.8, "orders {orders:?}");
+}
+
+/// With conductivity on, h must follow the wave's density to well within its amplitude.
+/// An h solve that kept each guess within its tolerance of the root (h_tolerance 1e-4,
+/// more than the density moves in a step) lost the order at 128 particles, and at 256
+/// the wave grew into noise (velocity L2 6.7 against 8.0e-4).
+#[test]
+fn sound_wave_1d_with_conductivity_converges_at_second_order_to_256() {
+    let orders = sound_wave_orders(1, "m4", [64, 128, 256], &["conductivity.alpha_u=1"]);
+    assert!(orders.iter().all(|&o| o >= 1.8), "orders {orders:?}");
 }
 
 #[test]

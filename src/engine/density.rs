@@ -6,9 +6,9 @@
 //! falling back to bisection on a bracket when a Newton step leaves [h/2, 2h] or does
 //! not converge. A particle that does not converge is an error naming it.
 //!
-//! The pass at the guess, which is all that most particles need (`solve_h`), and the pass
-//! at the converged h add div v and curl v (Price 2012 eqs. 100-101), which the viscosity
-//! switches and the tests use; the iterations between sum only rho and drho/dh.
+//! The iterations sum only rho and drho/dh; the one pass over neighbours at the converged
+//! h adds div v and curl v (Price 2012 eqs. 100-101), which the viscosity switches and
+//! the tests use.
 
 use super::kernel::Kernel;
 use super::simd;
@@ -283,15 +283,11 @@ pub enum HFailure {
 /// Solves for h of particle `i` from the guess `h0`, with neighbours known within
 /// `search_radius`, and returns the particle's density state at that h.
 ///
-/// The guess is evaluated with every sum, and kept as it stands if one Newton-Raphson
-/// step would move it by less than `tol h`: one pass over the neighbours for most
-/// particles, whose guess the engine predicts from the continuity equation. Otherwise
-/// Newton-Raphson (on rho and drho/dh alone) runs until its step is that small, and the
-/// state is evaluated once more at the new h. Either way rho, Omega, div v and curl v are
-/// exactly the kernel sums at the h reported, which is within `tol h` of the root. (A
-/// guess that did not move with the flow, the last step's h, would freeze h wherever
-/// it changes by less than `tol` a step, as in a small-amplitude sound wave: the
-/// prediction is what keeps h following rho there.)
+/// Newton-Raphson stops when its step changes h by less than `tol h`. The state is then
+/// evaluated once more at the new h, so that rho, Omega, div v and curl v are exactly the
+/// kernel sums at the h reported. (Keeping the last evaluated h instead would freeze h
+/// wherever it changes by less than `tol` a step, as in a small-amplitude sound wave,
+/// and break the grad-h consistency of the equations of motion.)
 #[allow(clippy::too_many_arguments)]
 pub fn solve_h<const D: usize, K: Kernel>(
     i: usize,
@@ -305,12 +301,13 @@ pub fn solve_h<const D: usize, K: Kernel>(
     near: &mut Near<D>,
 ) -> Result<DensityState, HFailure> {
     let fits = |h: f64| K::RADIUS * h <= search_radius;
-    // Newton's next h for f(h) = rho_sum - rho(h), f'(h) = drho_sum/dh + d rho(h)/h.
-    let newton = |h: f64, rho: f64, drho_dh: f64| {
+    // f(h) and f'(h) of the iteration, from rho and drho/dh alone.
+    let eval = |near: &mut Near<D>, h: f64| {
+        let (rho, drho_dh) = near.density_sums::<K>(m[i], h);
         let rho_h = rho_of_h::<D>(m[i], h, hfact);
-        h - (rho - rho_h) / (drho_dh + D as f64 * rho_h / h)
+        (rho - rho_h, drho_dh + D as f64 * rho_h / h)
     };
-    // The state at h: every sum, velocity derivatives included.
+    // The state at the h found: every sum, velocity derivatives included.
     let finish = |near: &mut Near<D>, h: f64| {
         let s = sums_at::<D, K>(i, h, m, v, a, near);
         // Omega = 1 - (dh/drho) sum m dW/dh with dh/drho = -h/(d rho) (Price 2012 eq. 28).
@@ -323,7 +320,7 @@ pub fn solve_h<const D: usize, K: Kernel>(
                 shear += s.grad_v[k][l] * s.grad_v[l][k];
             }
         }
-        let state = DensityState {
+        DensityState {
             ddiv_v_dt: -s.div_a * norm - shear * norm * norm,
             h,
             rho: s.rho,
@@ -331,36 +328,26 @@ pub fn solve_h<const D: usize, K: Kernel>(
             div_v: -s.div() * norm,
             curl_v: s.curl().map(|c| c * norm),
             n_neigh: s.n,
-        };
-        (state, newton(h, s.rho, s.drho_dh))
+        }
     };
 
-    let (guessed, mut h_new) = finish(near, h0);
-    let (mut h, mut at_guess) = (h0, true);
+    let mut h = h0;
     for _ in 0..30 {
+        let (f, df) = eval(near, h);
+        let h_new = h - f / df;
         if !(h_new.is_finite() && h_new > 0.5 * h && h_new < 2.0 * h) {
             break;
         }
         if (h_new - h).abs() < tol * h {
-            return Ok(if at_guess {
-                guessed
-            } else {
-                finish(near, h_new).0
-            });
+            return Ok(finish(near, h_new));
         }
         if !fits(h_new) {
             return Err(HFailure::NeedsWiderSearch { h: h_new });
         }
-        (h, at_guess) = (h_new, false);
-        let (rho, drho_dh) = near.density_sums::<K>(m[i], h);
-        h_new = newton(h, rho, drho_dh);
+        h = h_new;
     }
-    let f = |h: f64| {
-        let rho = near.density_sums::<K>(m[i], h).0;
-        rho - rho_of_h::<D>(m[i], h, hfact)
-    };
-    let h = bisect(h0, tol, fits, f)?;
-    Ok(finish(near, h).0)
+    let h = bisect(h0, tol, fits, |h| eval(near, h).0)?;
+    Ok(finish(near, h))
 }
 
 /// Bisection on f(h) = rho_sum - rho(h), which is negative for small h (only the
@@ -555,45 +542,6 @@ mod tests {
         density_sums_are_the_interacting_pairs::<WendlandC4, 1>();
         density_sums_are_the_interacting_pairs::<WendlandC4, 3>();
         density_sums_are_the_interacting_pairs::<WendlandC6, 2>();
-    }
-
-    /// A guess within the tolerance of the root is kept as it stands (the one pass the
-    /// engine's predicted guesses mostly take); one beyond it is moved to within the
-    /// tolerance. Either way rho is the kernel sum at the h reported.
-    #[test]
-    fn a_guess_near_the_root_is_kept_and_one_beyond_it_is_moved() {
-        type K = M4;
-        const D: usize = 3;
-        let (hfact, tol) = (1.2, 1e-4);
-        // 152 particles in a cube 0.26 wide: h about 0.06, whose support (0.12) lies
-        // inside the cube around particle 0.
-        let (space, x, m, candidates) = scattered::<D>(K::RADIUS * 0.05);
-        let (v, a) = (vec![[0.0; D]; x.len()], vec![[0.0; D]; x.len()]);
-        let mut near = Near::<D>::default();
-        near.fill(&space, 0, &x, &m, &candidates);
-        let mut solve = |guess: f64| {
-            solve_h::<D, K>(0, guess, hfact, tol, f64::INFINITY, &m, &v, &a, &mut near).unwrap()
-        };
-        let root = solve(0.05).h;
-        assert!((root - 0.06).abs() < 0.01, "{root}");
-        let kept = solve(root);
-        assert_eq!(kept.h.to_bits(), root.to_bits());
-        let guess = root * (1.0 + 20.0 * tol);
-        let moved = solve(guess);
-        assert!(
-            moved.h != guess && (moved.h - root).abs() < tol * root,
-            "{}",
-            moved.h
-        );
-        for state in [kept, moved] {
-            let (rho, _) = near.density_sums::<K>(m[0], state.h);
-            assert_eq!(state.rho.to_bits(), rho.to_bits());
-            let rho_h = rho_of_h::<D>(m[0], state.h, hfact);
-            assert!(
-                (rho - rho_h).abs() < 2.0 * D as f64 * tol * rho,
-                "{rho} {rho_h}"
-            );
-        }
     }
 
     #[test]

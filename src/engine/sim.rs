@@ -811,7 +811,8 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> Simul
         let half = 0.5 * dt;
         self.kick_and_drift(dt, |_| Some(half), |_| half);
         // d ln h/dt = div v / d (the continuity equation with h ~ rho^(-1/d), Ph18
-        // eq. 3): the guess of the h solve, which keeps it as it stands where it holds.
+        // eq. 3): the guess of the h solve, as with block steps, so that moving particles
+        // start Newton-Raphson nearer the root.
         let d = D as f64;
         self.h
             .par_iter_mut()
