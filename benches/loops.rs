@@ -136,6 +136,7 @@ fn loops(c: &mut Criterion) {
         b.iter(|| {
             forces::compute::<3, M4, true, false>(
                 &set.space,
+                tree.hmax(),
                 &lists,
                 &input,
                 &p.fixed,
@@ -164,7 +165,7 @@ fn density_pass(
     out.par_iter_mut()
         .enumerate()
         .for_each_init(Near::default, |near, (i, d)| {
-            near.fill(space, i, &p.x, &p.m, lists.of(i));
+            near.fill(space, i, radius(i), &p.x, &p.m, lists.of(i));
             *d =
                 density::solve_h::<3, M4>(i, p.h[i], hfact, tol, radius(i), &p.m, &p.v, &p.a, near)
                     .expect("h converges within the lists' reach from the last step's h");

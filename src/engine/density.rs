@@ -103,11 +103,13 @@ pub struct Near<const D: usize> {
 }
 
 impl<const D: usize> Near<D> {
-    /// Fills in the candidates of particle `i` (itself left out).
+    /// Fills in the candidates of particle `i` (itself left out), whose pairs within
+    /// `radius` are all that the sums will count.
     pub fn fill(
         &mut self,
         space: &Space<D>,
         i: usize,
+        radius: f64,
         x: &[[f64; D]],
         m: &[f64],
         candidates: &[u32],
@@ -125,8 +127,13 @@ impl<const D: usize> Near<D> {
                 self.j
                     .extend(candidates.iter().filter(|&&j| j as usize != i));
                 let xi = &x[i];
-                self.dx
-                    .extend(self.j.iter().map(|&j| space.separation(xi, &x[j as usize])));
+                let xj = |&j: &u32| &x[j as usize];
+                if space.inside_by(xi, radius) {
+                    self.dx.extend(self.j.iter().map(|j| vec::sub(xi, xj(j))));
+                } else {
+                    self.dx
+                        .extend(self.j.iter().map(|j| space.separation(xi, xj(j))));
+                }
                 self.r2.extend(self.dx.iter().map(vec::norm2));
                 self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
                 self.m.extend(self.j.iter().map(|&j| m[j as usize]));
@@ -434,7 +441,13 @@ mod tests {
         let h = 0.05;
         let (space, x, m, candidates) = scattered::<D>(K::RADIUS * h);
         let mut near = Near::<D>::default();
-        near.fill(&space, 0, &x, &m, &candidates);
+        near.fill(&space, 0, f64::INFINITY, &x, &m, &candidates);
+        // Far enough from the periodic faces, the plain differences are the minimum
+        // images (the candidates lie within 0.2 of particle 0, in the box's middle).
+        let mut plain = Near::<D>::default();
+        plain.fill(&space, 0, 0.4, &x, &m, &candidates);
+        assert!(space.inside_by(&x[0], 0.4));
+        assert_eq!(plain.dx, near.dx);
         // The pairs inside the support, summed one by one with branches.
         let self_terms = kernel_terms::<D, K>(0.0, h);
         let (mut rho, mut drho_dh) = (m[0] * self_terms.w, m[0] * self_terms.dw_dh);

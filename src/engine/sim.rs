@@ -349,6 +349,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         };
         forces::compute::<D, K, COND, MHD>(
             &self.space,
+            self.tree.hmax(),
             &self.lists,
             &self.fin,
             &self.fixed,
@@ -447,7 +448,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 } else {
                     reuse.radius(i)
                 };
-                near.fill(space, i, x, m, lists.of(i));
+                near.fill(space, i, radius, x, m, lists.of(i));
                 let mut guess = h[i];
                 for _ in 0..20 {
                     match density::solve_h::<D, K>(i, guess, hfact, tol, radius, m, v, acc, near) {
@@ -461,7 +462,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                             guess = wanted;
                             wider.clear();
                             tree.find(space, &x[i], radius, 0.0, x, h, wider);
-                            near.fill(space, i, x, m, wider);
+                            near.fill(space, i, radius, x, m, wider);
                         }
                         Err(HFailure::NoConvergence) => return Err(i),
                     }

@@ -42,6 +42,18 @@ impl<const D: usize> Space<D> {
         std::array::from_fn(|k| self.wrap_delta(k, a[k] - b[k]))
     }
 
+    /// Whether `x` lies at least `radius` from every periodic face. Then the plain
+    /// difference from `x` to any point within `radius` of it is the minimum image, and
+    /// to any other point it is at least as long as the minimum image, so also beyond
+    /// `radius`: pair loops that count only pairs within `radius` may skip the wrap.
+    #[inline(always)]
+    pub fn inside_by(&self, x: &[f64; D], radius: f64) -> bool {
+        (0..D).all(|k| {
+            !self.periodic[k]
+                || (x[k] - self.lo[k] >= radius && self.lo[k] + self.size[k] - x[k] >= radius)
+        })
+    }
+
     /// Maps a coordinate difference along `k` onto [-L/2, L/2] where `k` is periodic.
     /// Positions are kept inside the box, so |d| < L and one shift suffices; comparisons
     /// rather than `round`, which is a library call and dominated the neighbour walk.

@@ -58,9 +58,11 @@ pub struct MhdPass<'a> {
 /// Computes accelerations and energy rates (and, with `MHD`, the magnetic rates) for
 /// every `active` particle not held fixed (zero for fixed ones); the outputs of inactive
 /// particles (block timesteps) are left as they were. `mout` is empty unless `MHD`.
+/// `hmax` bounds every particle's h.
 #[allow(clippy::too_many_arguments)]
 pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
     space: &Space<D>,
+    hmax: f64,
     lists: &Lists,
     input: &[ForceIn<D>],
     fixed: &[bool],
@@ -90,7 +92,7 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
                 *o = if fixed[a] {
                     ForceOut::default()
                 } else {
-                    gather_hydro::<D, K, COND>(a, space, lists.of(a), input, diss, scratch)
+                    gather_hydro::<D, K, COND>(a, space, hmax, lists.of(a), input, diss, scratch)
                 }
             });
     }
@@ -194,8 +196,10 @@ impl<const D: usize> Columns<D> {
     /// of the lists' candidates do not: the lists reach 1.1 R max(h_a, h_b) with the h
     /// and positions of their build (this step's start, or an earlier step's where a leaf
     /// kept its lists), the pairs R max(h_a, h_b) with the new.
+    /// With `PLAIN` the separations are plain differences, which `Space::inside_by`
+    /// allows for a particle far enough from the periodic faces.
     #[inline(always)]
-    fn gather<K: Kernel>(
+    fn gather<K: Kernel, const PLAIN: bool>(
         &mut self,
         space: &Space<D>,
         pa: &ForceIn<D>,
@@ -205,7 +209,11 @@ impl<const D: usize> Columns<D> {
         let (mut row, mut read) = (0, 0);
         while row < BLOCK && read < candidates.len() {
             let p = &input[candidates[read] as usize];
-            let dx = space.separation(&pa.x, &p.x);
+            let dx = if PLAIN {
+                super::vec::sub(&pa.x, &p.x)
+            } else {
+                space.separation(&pa.x, &p.x)
+            };
             let r2 = super::vec::norm2(&dx);
             for k in 0..D {
                 self.dx[k][row] = dx[k];
@@ -302,6 +310,7 @@ unsafe fn pair_terms_avx2<const D: usize, K: Kernel, const COND: bool>(
 fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
     a: usize,
     space: &Space<D>,
+    hmax: f64,
     candidates: &[u32],
     input: &[ForceIn<D>],
     diss: &Dissipation,
@@ -310,8 +319,14 @@ fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
     let pa = &input[a];
     let mut sums = Sums::default();
     let mut rest = candidates;
+    // Pairs interact within R max(h_a, h_b), at most R max(h_a, hmax).
+    let plain = space.inside_by(&pa.x, K::RADIUS * pa.h.max(hmax));
     while !rest.is_empty() {
-        let read = s.columns.gather::<K>(space, pa, rest, input);
+        let read = if plain {
+            s.columns.gather::<K, true>(space, pa, rest, input)
+        } else {
+            s.columns.gather::<K, false>(space, pa, rest, input)
+        };
         rest = &rest[read..];
         let (columns, terms) = (&*s.columns, &mut s.terms[..s.columns.len]);
         #[cfg(target_arch = "x86_64")]
@@ -471,8 +486,10 @@ mod tests {
             params: &MhdParams::default(),
         };
         let mut out = vec![ForceOut::<D>::default(); n];
+        let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
         compute::<D, K, true, false>(
             &space,
+            hmax,
             &lists,
             &input,
             &fixed,
@@ -484,8 +501,9 @@ mod tests {
         );
         let bits = |o: &ForceOut<D>| (o.a.map(f64::to_bits), o.du_dt.to_bits(), o.v_sig.to_bits());
         let mut scratch = Scratch::default();
-        let (mut pairs, mut candidates, mut blocks) = (0, 0, 0);
+        let (mut pairs, mut candidates, mut blocks, mut plain) = (0, 0, 0, 0);
         for a in 0..n {
+            plain += usize::from(space.inside_by(&input[a].x, K::RADIUS * hmax));
             if fixed[a] {
                 assert_eq!(bits(&out[a]), bits(&ForceOut::default()));
                 continue;
@@ -520,10 +538,13 @@ mod tests {
             assert_eq!(out[a].v_sig, want.v_sig);
             pairs += interacting;
             // The gather keeps the interacting pairs alone, block by block, and the
-            // baseline build of the pair loop gives the dispatched pass's bits.
+            // baseline build of the pair loop, with minimum images for every pair, gives
+            // the dispatched pass's bits (plain differences where the pass may take them).
             let (mut sums, mut rest, mut kept) = (Sums::default(), lists.of(a), 0);
             while !rest.is_empty() {
-                let read = scratch.columns.gather::<K>(&space, &input[a], rest, &input);
+                let read = scratch
+                    .columns
+                    .gather::<K, false>(&space, &input[a], rest, &input);
                 rest = &rest[read..];
                 let terms = &mut scratch.terms[..scratch.columns.len];
                 pair_terms::<D, K, true>(&input[a], &diss, &scratch.columns, terms);
@@ -536,6 +557,9 @@ mod tests {
         }
         // Some particles have more neighbours than a block holds.
         assert!(D < 3 || blocks > n, "{blocks}");
+        // In 1D and 2D the supports are small enough against the box for some particles
+        // to take plain differences (in 3D none do).
+        assert!(D == 3 || plain > n / 4, "{plain}");
         // The lists hold pairs outside the support too, which must add nothing.
         assert!(pairs > 4 * n && pairs < candidates, "{pairs} {candidates}");
     }
