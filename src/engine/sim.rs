@@ -3,7 +3,7 @@
 //! kick-drift-kick leapfrog.
 //!
 //! `Engine::step` is the one place that orders the phases:
-//!   kick (dt/2) -> drift (dt) -> predict v, u, h -> tree -> density + h -> switches + EOS
+//!   kick (dt/2) -> drift (dt) -> predict v, u -> tree -> density + h -> switches + EOS
 //!   -> forces -> kick (dt/2) -> next dt.
 //! The leapfrog with predicted velocities for the dissipation terms follows Phantom
 //! (Price et al. 2018, section 2.3.4), without its corrector loop. Timesteps use the
@@ -811,14 +811,6 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> Simul
         }
         let half = 0.5 * dt;
         self.kick_and_drift(dt, |_| Some(half), |_| half);
-        // d ln h/dt = div v / d (the continuity equation with h ~ rho^(-1/d), Ph18
-        // eq. 3): the guess of the h solve, as with block steps, so that moving particles
-        // start Newton-Raphson nearer the root.
-        let d = D as f64;
-        self.h
-            .par_iter_mut()
-            .zip(self.dens.par_iter())
-            .for_each(|(h, s)| *h *= (s.div_v * dt / d).exp());
         self.evaluate(|_| dt)?;
         self.final_kick(|_| half);
         self.clock.t = if last { t_target } else { self.clock.t + dt };
