@@ -319,8 +319,8 @@ fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
     let pa = &input[a];
     let mut sums = Sums::default();
     let mut rest = candidates;
-    // Pairs interact within R max(h_a, h_b), at most R max(h_a, hmax).
-    let plain = space.inside_by(&pa.x, K::RADIUS * pa.h.max(hmax));
+    // Pairs interact within R max(h_a, h_b), at most R hmax.
+    let plain = space.inside_by(&pa.x, K::RADIUS * hmax);
     while !rest.is_empty() {
         let read = if plain {
             s.columns.gather::<K, true>(space, pa, rest, input)
