@@ -195,9 +195,17 @@ impl Blocks {
 
     /// Sets the new steps of the active particles from their own limits `dt_own` (NaN
     /// for inactive particles), with the limiter and the wake-up of inactive neighbours,
-    /// whose kick corrections are left in `lever`. Fails with a particle whose step
-    /// would be shorter than a tick.
-    pub fn assign(&mut self, dt_own: &[f64], active: &[bool], lists: &Lists) -> Result<(), usize> {
+    /// whose kick corrections are left in `lever`. The neighbours of a are the candidates
+    /// b in its list with `neighbours(a, b)`: the pairs that interact, so that the lists'
+    /// margin does not change the steps. Fails with a particle whose step would be
+    /// shorter than a tick.
+    pub fn assign(
+        &mut self,
+        dt_own: &[f64],
+        active: &[bool],
+        lists: &Lists,
+        neighbours: impl Fn(usize, usize) -> bool + Sync,
+    ) -> Result<(), usize> {
         let (tick, cap) = (self.tick, self.cap());
         let bin = &self.bin;
         self.want.par_iter_mut().enumerate().for_each(|(i, w)| {
@@ -215,14 +223,19 @@ impl Blocks {
                 return;
             }
             let list = lists.of(a);
+            let near = |j: usize| neighbours(a, j);
             // Saitoh & Makino (2009): within LIMIT bins of the smallest bin among the
             // neighbours (their new bins if active, else current).
-            let ngb = list.iter().map(|&j| want[j as usize]).min();
+            let ngb = list
+                .iter()
+                .filter(|&&j| near(j as usize))
+                .map(|&j| want[j as usize])
+                .min();
             *b = ngb.map_or(want[a], |m| want[a].min(m + LIMIT));
             // Durier & Dalla Vecchia (2012): wake inactive neighbours more than LIMIT
             // bins above it.
             for &j in list {
-                if !active[j as usize] {
+                if !active[j as usize] && near(j as usize) {
                     wake[j as usize].fetch_min(*b + LIMIT, Ordering::Relaxed);
                 }
             }
@@ -274,5 +287,43 @@ impl Blocks {
                 }
             });
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::neighbours::{Search, Tree};
+    use crate::engine::space::Space;
+
+    /// The limiter counts the pairs that `assign` is told interact, not every candidate
+    /// of the lists: on a line of particles 1 apart, each listed with the two nearest on
+    /// either side, particle 0's short step limits particle 1 (its neighbour) to within
+    /// LIMIT bins and leaves particle 2 (listed, but not a neighbour) at its own step.
+    #[test]
+    fn the_limiter_counts_neighbours_not_candidates() {
+        let n = 8;
+        let x: Vec<[f64; 1]> = (0..n).map(|i| [i as f64]).collect();
+        let h = vec![0.55; n];
+        let space = Space::new([-1.0], [10.0], [false]);
+        let mut tree = Tree::default();
+        tree.build(&x, &h);
+        let mut lists = Lists::default();
+        // Lists within 4 h = 2.2: two particles a side.
+        lists.build(Search::new(&tree, &space, &x, &h), 4.0);
+        assert_eq!(lists.of(2).len(), 4);
+        // Bins 0 and 10 on a tick of 1 (synchronised, so no cap).
+        let own: Vec<f64> = (0..n).map(|i| if i == 0 { 1.0 } else { 1024.0 }).collect();
+        let active = vec![true; n];
+        let bins = |neighbours: &(dyn Fn(usize, usize) -> bool + Sync)| {
+            let mut blocks = Blocks::new(vec![0.0; n]);
+            let assigned = blocks.assign(&own, &active, &lists, neighbours);
+            assert!(assigned.is_ok());
+            blocks.bin[..4].to_vec()
+        };
+        let nearest = |a: usize, b: usize| (x[a][0] - x[b][0]).abs() < 1.1;
+        assert_eq!(bins(&nearest), [0, 2, 10, 10]);
+        // Counting every candidate would limit particle 2 as well.
+        assert_eq!(bins(&|_, _| true), [0, 2, 2, 10]);
     }
 }

@@ -598,7 +598,12 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 (true, false) => self.particle_dt(i),
             }
         });
-        let assigned = blocks.assign(&own, &self.active, &self.lists);
+        let (space, x, h) = (&self.space, &self.x, &self.h);
+        let neighbours = |a: usize, b: usize| {
+            let r2 = vec::norm2(&space.separation(&x[a], &x[b]));
+            forces::interacts::<K>(r2, h[a], h[b])
+        };
+        let assigned = blocks.assign(&own, &self.active, &self.lists, neighbours);
         self.dt_own = own;
         if let Err(i) = assigned {
             let dt = self.dt_own[i];

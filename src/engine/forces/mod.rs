@@ -101,7 +101,7 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
 /// Whether the pair at squared separation `r2` interacts: r_ab < R max(h_a, h_b), and b
 /// not at a's own position.
 #[inline(always)]
-fn interacts<K: Kernel>(r2: f64, ha: f64, hb: f64) -> bool {
+pub fn interacts<K: Kernel>(r2: f64, ha: f64, hb: f64) -> bool {
     let reach = K::RADIUS * ha.max(hb);
     !(r2 >= reach * reach || r2 == 0.0)
 }
