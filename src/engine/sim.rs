@@ -87,6 +87,14 @@ pub trait Simulation: Send {
 /// loop benchmark, which builds the same lists.
 pub const SEARCH_MARGIN: f64 = 1.1;
 
+/// The same with block steps, which build every active particle's list afresh each base
+/// step: kept lists would not pay there (in Sedov 3D, 99.6 % of the active particles'
+/// lists were void at each step, since the particles that step often are the ones that
+/// move and expand). The margin is then only room for h to grow past its prediction
+/// from div v, which the h solve starts from; a wider one makes every list longer.
+/// BENCHMARKS.md, "Lists for block steps".
+const BLOCK_MARGIN: f64 = 1.02;
+
 pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> {
     params: Params,
     eos: E,
@@ -313,9 +321,9 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         if built {
             self.tree.build(&self.x, &self.h);
         }
-        let reach = SEARCH_MARGIN * K::RADIUS;
         let block = self.params.block;
         if !block {
+            let reach = SEARCH_MARGIN * K::RADIUS;
             if built {
                 self.reuse.start(&self.tree, &self.x, &self.h, reach);
             } else {
@@ -326,7 +334,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         self.build_lists(false);
         self.density()?;
         // The lists cover the force pass unless some h grew past what they allow for.
-        let growth = if block { SEARCH_MARGIN } else { GROWTH };
+        let growth = if block { BLOCK_MARGIN } else { GROWTH };
         let grew = self
             .h
             .iter()
@@ -421,6 +429,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
         if self.params.block {
             let active = &self.active;
+            let reach = BLOCK_MARGIN * K::RADIUS;
             self.lists.build_active(search, reach, |i| active[i]);
         } else if all {
             self.lists.build(search, reach);
@@ -441,10 +450,11 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 if !active[i] {
                     return Ok(());
                 }
-                // The step's lists hold every b within SEARCH_MARGIN R h_a (old h), or
-                // within what `reuse` found of it if kept from an earlier step.
+                // The step's lists hold every b within BLOCK_MARGIN R h_a (old h), or
+                // with global steps SEARCH_MARGIN R h_a, or what `reuse` found of it if
+                // kept from an earlier step.
                 let mut radius = if block {
-                    SEARCH_MARGIN * K::RADIUS * h[i]
+                    BLOCK_MARGIN * K::RADIUS * h[i]
                 } else {
                     reuse.radius(i)
                 };
