@@ -215,8 +215,9 @@ impl Blocks {
                 bin[i]
             }
         });
-        // One pass over each active particle's list, for the limiter and then, while the
-        // list is in cache, the wake-up (5 % of a Sedov run as two passes).
+        // Each active particle's list, for the limiter and then, while the list is in
+        // cache, the wake-up; both test separations, which made this 12 % of a Sedov 3D
+        // run with block steps (BENCHMARKS.md, "Lists for block steps").
         let (want, wake) = (&self.want, &self.wake);
         self.bin.par_iter_mut().enumerate().for_each(|(a, b)| {
             if !active[a] {

@@ -89,7 +89,7 @@ pub const SEARCH_MARGIN: f64 = 1.1;
 
 /// The same with block steps, which build every active particle's list afresh each base
 /// step: kept lists would not pay there (in Sedov 3D, 99.6 % of the active particles'
-/// lists were void at each step, since the particles that step often are the ones that
+/// lists were void at their step, since the particles that step often are the ones that
 /// move and expand). The margin is then only room for h to grow past its prediction
 /// from div v, which the h solve starts from; a wider one makes every list longer.
 /// BENCHMARKS.md, "Lists for block steps".
@@ -323,7 +323,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         }
         let block = self.params.block;
         if !block {
-            let reach = SEARCH_MARGIN * K::RADIUS;
+            let reach = self.list_reach();
             if built {
                 self.reuse.start(&self.tree, &self.x, &self.h, reach);
             } else {
@@ -425,11 +425,10 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// global steps, of the leaves that `reuse` finds stale, or of every particle if
     /// `all`.
     fn build_lists(&mut self, all: bool) {
-        let reach = SEARCH_MARGIN * K::RADIUS;
+        let reach = self.list_reach();
         let search = Search::new(&self.tree, &self.space, &self.x, &self.h);
         if self.params.block {
             let active = &self.active;
-            let reach = BLOCK_MARGIN * K::RADIUS;
             self.lists.build_active(search, reach, |i| active[i]);
         } else if all {
             self.lists.build(search, reach);
@@ -438,11 +437,22 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         }
     }
 
+    /// The lists' reach in units of h (`Lists`): BLOCK_MARGIN R with block steps,
+    /// SEARCH_MARGIN R with global steps.
+    fn list_reach(&self) -> f64 {
+        let margin = if self.params.block {
+            BLOCK_MARGIN
+        } else {
+            SEARCH_MARGIN
+        };
+        margin * K::RADIUS
+    }
+
     fn density(&mut self) -> Result<(), EngineError> {
         let (space, tree, lists) = (&self.space, &self.tree, &self.lists);
         let (x, v, m, h) = (&self.x, &self.v, &self.m, &self.h);
         let (acc, active, reuse) = (&self.acc, &self.active, &self.reuse);
-        let block = self.params.block;
+        let (block, reach) = (self.params.block, self.list_reach());
         let (hfact, tol) = (self.params.hfact, self.params.h_tolerance);
         let results: Result<(), usize> = self.dens.par_iter_mut().enumerate().try_for_each_init(
             || (density::Near::default(), Vec::new()),
@@ -450,14 +460,9 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 if !active[i] {
                     return Ok(());
                 }
-                // The step's lists hold every b within BLOCK_MARGIN R h_a (old h), or
-                // with global steps SEARCH_MARGIN R h_a, or what `reuse` found of it if
-                // kept from an earlier step.
-                let mut radius = if block {
-                    BLOCK_MARGIN * K::RADIUS * h[i]
-                } else {
-                    reuse.radius(i)
-                };
+                // The step's lists hold every b within reach h_a (old h), or with
+                // global steps what `reuse` found of it if kept from an earlier step.
+                let mut radius = if block { reach * h[i] } else { reuse.radius(i) };
                 near.fill(space, i, radius, x, m, lists.of(i));
                 let mut guess = h[i];
                 for _ in 0..20 {
