@@ -216,8 +216,10 @@ impl Blocks {
             }
         });
         // Each active particle's list, for the limiter and then, while the list is in
-        // cache, the wake-up; both test separations, which made this 12 % of a Sedov 3D
-        // run with block steps (BENCHMARKS.md, "Lists for block steps").
+        // cache, the wake-up. `neighbours` (a separation each) is asked only about the
+        // candidates whose bin could change something, which few do: testing every
+        // candidate made this 12 % of a Sedov 3D run with block steps (BENCHMARKS.md,
+        // "Lists for block steps").
         let (want, wake) = (&self.want, &self.wake);
         self.bin.par_iter_mut().enumerate().for_each(|(a, b)| {
             if !active[a] {
@@ -226,18 +228,19 @@ impl Blocks {
             let list = lists.of(a);
             let near = |j: usize| neighbours(a, j);
             // Saitoh & Makino (2009): within LIMIT bins of the smallest bin among the
-            // neighbours (their new bins if active, else current).
-            let ngb = list
+            // neighbours (their new bins if active, else current), so only a neighbour
+            // more than LIMIT bins below a's own can lower it.
+            *b = list
                 .iter()
-                .filter(|&&j| near(j as usize))
-                .map(|&j| want[j as usize])
-                .min();
-            *b = ngb.map_or(want[a], |m| want[a].min(m + LIMIT));
+                .map(|&j| j as usize)
+                .filter(|&j| want[j] + LIMIT < want[a] && near(j))
+                .fold(want[a], |b, j| b.min(want[j] + LIMIT));
             // Durier & Dalla Vecchia (2012): wake inactive neighbours more than LIMIT
-            // bins above it.
+            // bins above it (an inactive particle's `want` is its bin).
             for &j in list {
-                if !active[j as usize] && near(j as usize) {
-                    wake[j as usize].fetch_min(*b + LIMIT, Ordering::Relaxed);
+                let j = j as usize;
+                if !active[j] && want[j] > *b + LIMIT && near(j) {
+                    wake[j].fetch_min(*b + LIMIT, Ordering::Relaxed);
                 }
             }
         });
@@ -296,6 +299,7 @@ mod tests {
     use super::*;
     use crate::engine::neighbours::{Search, Tree};
     use crate::engine::space::Space;
+    use std::sync::atomic::AtomicUsize;
 
     /// The limiter counts the pairs that `assign` is told interact, not every candidate
     /// of the lists: on a line of particles 1 apart, each listed with the two nearest on
@@ -326,5 +330,89 @@ mod tests {
         assert_eq!(bins(&nearest), [0, 2, 10, 10]);
         // Counting every candidate would limit particle 2 as well.
         assert_eq!(bins(&|_, _| true), [0, 2, 2, 10]);
+    }
+
+    /// `assign` asks `neighbours` only about candidates that can lower a bin; its bins
+    /// must still be those of the limiter and the wake-up taken over every neighbour.
+    /// Particles on a line, each listed with two a side and neighbour of one a side,
+    /// in the middle of a block where a third of them are active with random steps.
+    #[test]
+    fn the_limiter_and_the_wake_up_match_a_pass_over_every_neighbour() {
+        let n = 1000;
+        let x: Vec<[f64; 1]> = (0..n).map(|i| [i as f64]).collect();
+        let h = vec![0.55; n];
+        let space = Space::new([-1.0], [n as f64], [false]);
+        let mut tree = Tree::default();
+        tree.build(&x, &h);
+        let mut lists = Lists::default();
+        lists.build(Search::new(&tree, &space, &x, &h), 4.0);
+        let near = |a: usize, b: usize| a.abs_diff(b) == 1;
+        let mut seed = 12345u64;
+        let mut random_bin = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) % 12 + 8
+        };
+        let tick = 1.0 / (1u64 << LEVELS) as f64;
+        let ticks = |bin: u64| (1u64 << bin) as f64 * tick;
+        let mut blocks = Blocks::new((0..n).map(|_| ticks(12 + random_bin() % 3)).collect());
+        assert!(blocks.begin(0.0, 1.0).is_ok());
+        let now = blocks.next_end();
+        blocks.advance(now, 0);
+        let active: Vec<bool> = (0..n).map(|i| blocks.ends(i, now)).collect();
+        let own: Vec<f64> = (0..n)
+            .map(|i| {
+                if active[i] {
+                    ticks(random_bin() - 4)
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        let (bin, end) = (blocks.bin.clone(), blocks.end.clone());
+        let want: Vec<i32> = (0..n)
+            .map(|i| {
+                if active[i] {
+                    bin_of(own[i], tick).min(blocks.cap())
+                } else {
+                    bin[i]
+                }
+            })
+            .collect();
+        let limited: Vec<i32> = (0..n)
+            .map(|a| {
+                let ngb = (0..n).filter(|&b| near(a, b)).map(|b| want[b] + LIMIT);
+                ngb.fold(want[a], i32::min)
+            })
+            .collect();
+        let asked = AtomicUsize::new(0);
+        let counted = |a: usize, b: usize| {
+            asked.fetch_add(1, Ordering::Relaxed);
+            near(a, b)
+        };
+        assert!(blocks.assign(&own, &active, &lists, counted).is_ok());
+        // Each active particle has 4 candidates, and many of them cannot lower a bin
+        // even with these random steps (testing every one asks at least once each).
+        let candidates = 4 * active.iter().filter(|&&a| a).count();
+        let asked = asked.into_inner();
+        assert!(asked < candidates * 3 / 4, "{asked} of {candidates}");
+        let mut woken = 0;
+        for j in 0..n {
+            let expected = if active[j] {
+                limited[j]
+            } else {
+                let wake = (0..n).filter(|&a| active[a] && near(a, j));
+                match wake.map(|a| limited[a] + LIMIT).min() {
+                    Some(w) if w < bin[j] && ((now >> w) + 1) << w < end[j] => w,
+                    _ => bin[j],
+                }
+            };
+            woken += usize::from(!active[j] && expected != bin[j]);
+            assert_eq!(blocks.bin[j], expected, "particle {j}");
+        }
+        // The set-up exercises both: some bins limited, some neighbours woken.
+        assert!((0..n).any(|a| active[a] && limited[a] < want[a]));
+        assert!(woken > 0);
     }
 }
