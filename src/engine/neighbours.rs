@@ -226,8 +226,8 @@ impl Lists {
     }
 
     /// As `build`, for the particles a with `active(a)` only (block timesteps): leaves
-    /// without an active particle are not walked, and inactive particles' lists are
-    /// left empty.
+    /// without an active particle are not walked, the others from the box and largest h
+    /// of their active particles, and inactive particles' lists are left empty.
     pub fn build_active<const D: usize>(
         &mut self,
         search: Search<D>,
@@ -276,11 +276,27 @@ impl Lists {
         work.into_par_iter()
             .for_each_init(Scratch::<D>::default, |scratch, (leaf, lists)| {
                 let slots = &tree.order[leaf.start as usize..leaf.end as usize];
-                if !slots.iter().any(|&a| active(a as usize)) {
-                    lists.iter_mut().for_each(Vec::clear);
-                    return;
+                let listed = slots.iter().filter(|&&a| active(a as usize));
+                match listed.clone().count() {
+                    0 => {
+                        lists.iter_mut().for_each(Vec::clear);
+                        return;
+                    }
+                    // Only some particles of the leaf need lists (block steps): the
+                    // candidates are those near their box and h, not the whole leaf's.
+                    some if some < slots.len() => {
+                        let (lo, hi) = bounds(x, listed.clone());
+                        let hmax = listed.fold(0.0, |m: f64, &a| m.max(h[a as usize]));
+                        let part = Node {
+                            lo,
+                            hi,
+                            hmax,
+                            ..*leaf
+                        };
+                        scratch.gather(tree, space, &part, reach, x, h);
+                    }
+                    _ => scratch.gather(tree, space, leaf, reach, x, h),
                 }
-                scratch.gather(tree, space, leaf, reach, x, h);
                 // The filter's distance loops, four lanes wide where the CPU allows.
                 simd::wide(
                     #[inline(always)]
@@ -676,7 +692,7 @@ fn split<const D: usize>(
     order: &mut [u32],
     start: usize,
 ) {
-    let (lo, hi) = bounds(x, order);
+    let (lo, hi) = bounds(x, &*order);
     let len = order.len();
     let mut node = Node {
         lo,
@@ -717,7 +733,10 @@ fn split<const D: usize>(
     head[0] = node;
 }
 
-fn bounds<const D: usize>(x: &[[f64; D]], idx: &[u32]) -> ([f64; D], [f64; D]) {
+fn bounds<'a, const D: usize>(
+    x: &[[f64; D]],
+    idx: impl IntoIterator<Item = &'a u32>,
+) -> ([f64; D], [f64; D]) {
     let mut lo = [f64::INFINITY; D];
     let mut hi = [f64::NEG_INFINITY; D];
     for &i in idx {
