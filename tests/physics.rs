@@ -7,7 +7,8 @@ mod runs;
 
 use runs::{config, run_in};
 use spmhd::driver::{self, Outcome, Start, Summary};
-use spmhd::io::snapshot::{read_snapshot, Column};
+use spmhd::io::folder;
+use spmhd::io::snapshot::{read_snapshot, sha256_file, Column};
 use spmhd::spec::RunConfig;
 
 fn run(config: &RunConfig) -> Summary {
@@ -154,6 +155,63 @@ fn a_resumed_block_step_run_is_bitwise_identical_to_an_uninterrupted_one() {
             "timestepping=block",
         ],
     );
+}
+
+/// Snapshots are written beside the steps that follow them; each must still be announced
+/// once, in order, only when it is complete on disk, and none may be left in flight when
+/// the run returns, whether it finished or was stopped.
+#[test]
+fn each_snapshot_is_announced_once_it_is_complete_on_disk_and_before_the_run_returns() {
+    struct Check<'a> {
+        dir: &'a Path,
+        seen: Vec<u32>,
+        stop_at: Option<u32>,
+    }
+    impl driver::Observer for Check<'_> {
+        fn event(&mut self, e: driver::Event) -> driver::Flow {
+            let driver::Event::Snapshot(s) = e else {
+                return driver::Flow::Continue;
+            };
+            let path = self.dir.join(&s.file);
+            let on_disk = sha256_file(&path)
+                .unwrap_or_else(|e| panic!("{} announced before it was on disk: {e}", s.file));
+            assert_eq!(
+                (on_disk.bytes, on_disk.sha256),
+                (s.bytes, s.sha256),
+                "{}",
+                s.file
+            );
+            self.seen.push(s.index);
+            if Some(s.index) == self.stop_at {
+                driver::Flow::Stop
+            } else {
+                driver::Flow::Continue
+            }
+        }
+    }
+    let c = config("sod", &["resolution=200", "snapshot_interval=0.05"]);
+    for stop_at in [None, Some(1)] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut check = Check {
+            dir: dir.path(),
+            seen: Vec::new(),
+            stop_at,
+        };
+        let outcome =
+            runs::pool(2).install(|| driver::run(&c, dir.path(), Start::Fresh, &mut check));
+        let on_disk: Vec<u32> = folder::list_complete_snapshots(dir.path())
+            .unwrap()
+            .into_iter()
+            .map(|(index, _)| index)
+            .collect();
+        assert_eq!(check.seen, on_disk, "stop at {stop_at:?}");
+        assert_eq!(folder::remove_temporaries(dir.path()).unwrap(), 0);
+        match (stop_at, outcome) {
+            (None, Ok(Outcome::Finished(_))) => assert_eq!(check.seen, [0, 1, 2, 3, 4]),
+            (Some(k), Ok(Outcome::Stopped { .. })) => assert!(check.seen.len() > k as usize),
+            (_, other) => panic!("stop at {stop_at:?}: {other:?}"),
+        }
+    }
 }
 
 /// Measured order of the velocity error of a sound wave after one period, with `extra`

@@ -8,6 +8,7 @@
 mod layout;
 pub mod progress;
 mod restart;
+mod writer;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -225,6 +226,37 @@ pub fn run(
             restart::Progress::fresh(sim, domain, initial)
         }
     };
+    let mut writer = writer::Writer::default();
+    let ended = advance(config, scene, dir, &mut run, &mut writer, observer);
+    // A snapshot taken before a failure is still announced: it is a good restart point.
+    let waiting = Instant::now();
+    let flushed = writer.finish(observer);
+    run.wall_s += waiting.elapsed().as_secs_f64();
+    let flow = ended?;
+    flushed?;
+    let clock = run.sim.clock();
+    if flow == Flow::Stop {
+        return Ok(Outcome::Stopped {
+            step: clock.step,
+            t: clock.t,
+        });
+    }
+    let summary = summarise(config, scene, &run, run.wall_s);
+    jsonl::write_json_atomic(&dir.join(SUMMARY_FILE), &summary)?;
+    Ok(Outcome::Finished(summary))
+}
+
+/// Steps `run` to `t_end`, or until the observer asks it to stop (`Flow::Stop`),
+/// writing diagnostics and snapshots on the way (the last may still be in flight);
+/// `run.wall_s` is then the run's wall time so far.
+fn advance(
+    config: &RunConfig,
+    scene: &dyn Scene,
+    dir: &Path,
+    run: &mut restart::Progress,
+    writer: &mut writer::Writer,
+    observer: &mut Watch<'_>,
+) -> Result<Flow, RunError> {
     let wall = Instant::now();
     let wall_before = run.wall_s;
     let t_begin = run.sim.clock().t;
@@ -232,23 +264,24 @@ pub fn run(
     let elapsed = |w: &Instant| wall_before + w.elapsed().as_secs_f64();
     if run.next_snapshot == 0 {
         jsonl::retain_rows_up_to_step(&dir.join(DIAGNOSTICS_FILE), 0)?;
-        emit_diagnostics(config, dir, &run, 0.0, elapsed(&wall), observer)?;
-        write_snapshot(config, scene, dir, &mut run, observer)?;
+        emit_diagnostics(config, dir, run, 0.0, elapsed(&wall), observer)?;
+        write_snapshot(config, scene, dir, run, writer, observer)?;
     }
     while run.sim.clock().t < config.t_end {
         let t_target = snapshot_time(config, run.next_snapshot);
         let t0 = run.sim.clock().t;
         run.sim.step(t_target)?;
+        writer.poll(observer)?;
         let clock = run.sim.clock();
         let dt_last = clock.t - t0;
         run.particle_steps += run.sim.n_active() as u64;
         let at_snapshot = clock.t >= t_target;
-        if at_snapshot || clock.step % DIAGNOSTICS_EVERY == 0 {
-            emit_diagnostics(config, dir, &run, dt_last, elapsed(&wall), observer)?;
+        if at_snapshot || clock.step.is_multiple_of(DIAGNOSTICS_EVERY) {
+            emit_diagnostics(config, dir, run, dt_last, elapsed(&wall), observer)?;
         }
         if at_snapshot {
             run.wall_s = elapsed(&wall);
-            write_snapshot(config, scene, dir, &mut run, observer)?;
+            write_snapshot(config, scene, dir, run, writer, observer)?;
         }
         let report_due = last_report.elapsed().as_secs_f64() >= PROGRESS_EVERY_S;
         if report_due || at_snapshot {
@@ -267,15 +300,11 @@ pub fn run(
             observer.event(Event::Progress(progress));
         }
         if observer.stop {
-            return Ok(Outcome::Stopped {
-                step: clock.step,
-                t: clock.t,
-            });
+            return Ok(Flow::Stop);
         }
     }
-    let summary = summarise(config, scene, &run, elapsed(&wall));
-    jsonl::write_json_atomic(&dir.join(SUMMARY_FILE), &summary)?;
-    Ok(Outcome::Finished(summary))
+    run.wall_s = elapsed(&wall);
+    Ok(Flow::Continue)
 }
 
 /// Remembers a stop asked for in answer to any event, so that the run ends after the
@@ -330,21 +359,13 @@ fn write_snapshot(
     scene: &dyn Scene,
     dir: &Path,
     run: &mut restart::Progress,
+    writer: &mut writer::Writer,
     observer: &mut dyn Observer,
 ) -> Result<(), RunError> {
     let index = run.next_snapshot;
     let snap = restart::to_snapshot(config, scene, run);
-    let file = folder::snapshot_file_name(index);
-    let written = snapshot::write_snapshot(&dir.join(&file), &snap)?;
+    writer.start(dir, index, snap, observer)?;
     run.next_snapshot += 1;
-    let record = SnapshotRecord {
-        index,
-        t_bits: run.sim.clock().t.to_bits(),
-        file,
-        bytes: written.bytes,
-        sha256: written.sha256,
-    };
-    observer.event(Event::Snapshot(record));
     Ok(())
 }
 
