@@ -69,20 +69,26 @@ impl<const D: usize> Tree<D> {
 
     /// Updates each node's largest h after h changed (positions unchanged).
     pub fn refit_h(&mut self, h: &[f64]) {
-        // Children come after their parent, so a reverse sweep sees children first.
+        let order = &self.order;
+        self.nodes
+            .par_iter_mut()
+            .filter(|node| node.left == 0)
+            .for_each(|leaf| leaf.hmax = leaf_hmax(order, leaf, h));
+        self.merge_inner(|parent, l, r| parent.hmax = l.hmax.max(r.hmax));
+    }
+
+    /// Sets each inner node from its two children with `merge(node, left, right)`, once
+    /// the leaves are set. The leaves hold every particle and are set in parallel; the
+    /// inner nodes, one per 8-16 particles, in one sweep: children come after their
+    /// parent, so a reverse sweep sees them first.
+    fn merge_inner(&mut self, merge: impl Fn(&mut Node<D>, &Node<D>, &Node<D>)) {
         for n in (0..self.nodes.len()).rev() {
-            let node = self.nodes[n];
-            let hmax = if node.left == 0 {
-                self.order[node.start as usize..node.end as usize]
-                    .iter()
-                    .map(|&j| h[j as usize])
-                    .fold(0.0, f64::max)
-            } else {
-                self.nodes[node.left as usize]
-                    .hmax
-                    .max(self.nodes[node.right as usize].hmax)
-            };
-            self.nodes[n].hmax = hmax;
+            let mut node = self.nodes[n];
+            if node.left != 0 {
+                let (l, r) = (node.left as usize, node.right as usize);
+                merge(&mut node, &self.nodes[l], &self.nodes[r]);
+                self.nodes[n] = node;
+            }
         }
     }
 
@@ -99,30 +105,24 @@ impl<const D: usize> Tree<D> {
         if x.is_empty() || self.order.len() != x.len() {
             return false;
         }
-        for n in (0..self.nodes.len()).rev() {
-            let node = self.nodes[n];
-            let (lo, hi) = if node.left == 0 {
-                let (lo, hi) = bounds(x, &self.order[node.start as usize..node.end as usize]);
-                let wide =
-                    (0..D).any(|k| space.periodic[k] && hi[k] - lo[k] >= 0.5 * space.size[k]);
-                if wide {
-                    return false;
-                }
-                (lo, hi)
-            } else {
-                let (l, r) = (
-                    &self.nodes[node.left as usize],
-                    &self.nodes[node.right as usize],
-                );
-                (
-                    std::array::from_fn(|k| l.lo[k].min(r.lo[k])),
-                    std::array::from_fn(|k| l.hi[k].max(r.hi[k])),
-                )
-            };
-            self.nodes[n].lo = lo;
-            self.nodes[n].hi = hi;
+        let order = &self.order;
+        let wide = self
+            .nodes
+            .par_iter_mut()
+            .filter(|node| node.left == 0)
+            .any(|leaf| {
+                (leaf.lo, leaf.hi) = bounds(x, &order[leaf.start as usize..leaf.end as usize]);
+                leaf.hmax = leaf_hmax(order, leaf, h);
+                (0..D).any(|k| space.periodic[k] && leaf.hi[k] - leaf.lo[k] >= 0.5 * space.size[k])
+            });
+        if wide {
+            return false;
         }
-        self.refit_h(h);
+        self.merge_inner(|parent, l, r| {
+            parent.lo = std::array::from_fn(|k| l.lo[k].min(r.lo[k]));
+            parent.hi = std::array::from_fn(|k| l.hi[k].max(r.hi[k]));
+            parent.hmax = l.hmax.max(r.hmax);
+        });
         true
     }
 
@@ -749,6 +749,14 @@ fn bounds<'a, const D: usize>(
     (lo, hi)
 }
 
+/// Largest h of the particles of `leaf`.
+fn leaf_hmax<const D: usize>(order: &[u32], leaf: &Node<D>, h: &[f64]) -> f64 {
+    order[leaf.start as usize..leaf.end as usize]
+        .iter()
+        .map(|&j| h[j as usize])
+        .fold(0.0, f64::max)
+}
+
 /// Squared distance from a point to a node's box, along the nearest periodic image.
 #[inline(always)]
 fn box_distance2<const D: usize>(space: &Space<D>, xi: &[f64; D], node: &Node<D>) -> f64 {
@@ -848,6 +856,17 @@ mod tests {
         assert_lists_are_brute_force(&tree, &space, &x, &h);
     }
 
+    /// Every node's box and largest h are those of the particles below it, exactly: the
+    /// walks stay exact with looser bounds, so only this sees a bound left stale.
+    fn assert_nodes_fit<const D: usize>(tree: &Tree<D>, x: &[[f64; D]], h: &[f64]) {
+        for (n, node) in tree.nodes.iter().enumerate() {
+            let below = &tree.order[node.start as usize..node.end as usize];
+            let hmax = below.iter().map(|&j| h[j as usize]).fold(0.0, f64::max);
+            assert_eq!((node.lo, node.hi), bounds(x, below), "node {n}");
+            assert_eq!(node.hmax, hmax, "node {n}");
+        }
+    }
+
     /// After particles move (by up to 5 h, h changed too), a refitted tree finds the
     /// brute-force lists; a particle carried across a periodic face makes its leaf span
     /// the box, and the refit then asks for a build.
@@ -863,7 +882,14 @@ mod tests {
             }
         }
         assert!(tree.refit(&space, &x, &h));
+        assert_nodes_fit(&tree, &x, &h);
         assert_lists_are_brute_force(&tree, &space, &x, &h);
+        // h alone changed, smaller than before in part of the box.
+        for (xi, hi) in x.iter().zip(&mut h) {
+            *hi *= 0.2 + xi[0];
+        }
+        tree.refit_h(&h);
+        assert_nodes_fit(&tree, &x, &h);
         // The particle nearest the lower z face, wrapped to just below the upper one.
         let low = (0..n).min_by(|&a, &b| x[a][2].total_cmp(&x[b][2])).unwrap();
         x[low][2] = 1.0 - 1e-9;

@@ -100,27 +100,30 @@ impl<const D: usize> Reuse<D> {
             });
         let slack =
             |c: usize| reach * self.h_low[c] - support * GROWTH * h[c] - 2.0 * self.moved[c];
-        // Children come after their parent: a reverse sweep sees them first.
+        // The leaves, which hold every particle, in parallel; then the inner nodes from
+        // their children, which come after their parent: a reverse sweep sees them first.
         let nodes = &tree.nodes;
         self.node_moved.resize(nodes.len(), 0.0);
         self.node_slack.resize(nodes.len(), 0.0);
-        for n in (0..nodes.len()).rev() {
-            let node = &nodes[n];
-            let (u, s) = if node.left == 0 {
-                tree.order[node.start as usize..node.end as usize]
+        let moved = &self.moved;
+        nodes
+            .par_iter()
+            .zip(self.node_moved.par_iter_mut())
+            .zip(self.node_slack.par_iter_mut())
+            .filter(|((node, _), _)| node.left == 0)
+            .for_each(|((leaf, u), s)| {
+                (*u, *s) = tree.order[leaf.start as usize..leaf.end as usize]
                     .iter()
                     .fold((0.0, f64::INFINITY), |(u, s), &c| {
-                        (self.moved[c as usize].max(u), slack(c as usize).min(s))
-                    })
-            } else {
+                        (moved[c as usize].max(u), slack(c as usize).min(s))
+                    });
+            });
+        for (n, node) in nodes.iter().enumerate().rev() {
+            if node.left != 0 {
                 let (l, r) = (node.left as usize, node.right as usize);
-                (
-                    self.node_moved[l].max(self.node_moved[r]),
-                    self.node_slack[l].min(self.node_slack[r]),
-                )
-            };
-            self.node_moved[n] = u;
-            self.node_slack[n] = s;
+                self.node_moved[n] = self.node_moved[l].max(self.node_moved[r]);
+                self.node_slack[n] = self.node_slack[l].min(self.node_slack[r]);
+            }
         }
         let mut leaf_slack = std::mem::take(&mut self.leaf_slack);
         let this = &*self;
