@@ -396,29 +396,32 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         if p.is_identity() {
             return;
         }
-        p.apply(&mut self.id);
-        p.apply(&mut self.fixed);
-        p.apply(&mut self.active);
-        for f in [
-            &mut self.m,
-            &mut self.u,
-            &mut self.h,
-            &mut self.alpha,
-            &mut self.u_half,
-        ] {
-            p.apply(f);
-        }
-        p.apply(&mut self.dt_own);
-        for f in [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half] {
-            p.apply(f);
-        }
-        p.apply(&mut self.dens);
-        p.apply(&mut self.fin);
-        p.apply(&mut self.fout);
-        self.mag.permute(p);
-        if let Some(b) = self.blocks.as_mut() {
-            b.permute(p);
-        }
+        // One field per task: each permutation is a serial walk of its cycles.
+        rayon::scope(|s| {
+            s.spawn(|_| p.apply(&mut self.id));
+            s.spawn(|_| p.apply(&mut self.fixed));
+            s.spawn(|_| p.apply(&mut self.active));
+            for f in [
+                &mut self.m,
+                &mut self.u,
+                &mut self.h,
+                &mut self.alpha,
+                &mut self.u_half,
+                &mut self.dt_own,
+            ] {
+                s.spawn(|_| p.apply(f));
+            }
+            for f in [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half] {
+                s.spawn(|_| p.apply(f));
+            }
+            s.spawn(|_| p.apply(&mut self.dens));
+            s.spawn(|_| p.apply(&mut self.fin));
+            s.spawn(|_| p.apply(&mut self.fout));
+            s.spawn(|_| self.mag.permute(p));
+            if let Some(b) = self.blocks.as_mut() {
+                s.spawn(|_| b.permute(p));
+            }
+        });
     }
 
     /// The step's candidate lists: of the active particles with block steps; with
