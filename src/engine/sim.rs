@@ -337,13 +337,14 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         let growth = if block { BLOCK_MARGIN } else { GROWTH };
         let grew = self
             .h
-            .iter()
+            .par_iter()
             .zip(&self.dens)
             .zip(&self.active)
             .any(|((h0, d), &active)| active && d.h > growth * h0);
-        for (h, d) in self.h.iter_mut().zip(&self.dens) {
-            *h = d.h;
-        }
+        self.h
+            .par_iter_mut()
+            .zip(&self.dens)
+            .for_each(|(h, d)| *h = d.h);
         self.tree.refit_h(&self.h);
         self.check_support()?;
         if grew {
@@ -378,9 +379,10 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             self.mag
                 .take::<D>(&p, r, &self.fin, &self.dens, &self.active);
         } else {
-            for (a, f) in self.acc.iter_mut().zip(&self.fout) {
-                *a = f.a;
-            }
+            self.acc
+                .par_iter_mut()
+                .zip(&self.fout)
+                .for_each(|(a, f)| *a = f.a);
         }
         Ok(())
     }
@@ -692,7 +694,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 s.h = *h;
                 s.rho *= (-growth).exp();
             });
-        let n_active = self.active.iter().filter(|&&a| a).count();
+        let n_active = self.active.par_iter().filter(|&&a| a).count();
         self.evaluate(|i| 2.0 * blocks.half(i))?;
         self.final_kick(|i| blocks.half(i));
         b.advance(next, n_active);
