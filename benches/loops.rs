@@ -23,6 +23,7 @@ use spmhd::engine::forces::{self, hydro::ForceIn, ForceOut};
 use spmhd::engine::kernel::{Kernel, M4};
 use spmhd::engine::neighbours::{Lists, Search, Tree};
 use spmhd::engine::order::Permutation;
+use spmhd::engine::pool::Pool;
 use spmhd::engine::sim::SEARCH_MARGIN;
 use spmhd::engine::space::Space;
 use spmhd::engine::state::ParticleState;
@@ -132,6 +133,7 @@ fn loops(c: &mut Criterion) {
         input: &[],
         params: &forces::mhd::MhdParams::default(),
     };
+    let scratch = Pool::default();
     g.bench_function("forces", |b| {
         b.iter(|| {
             forces::compute::<3, M4, true, false>(
@@ -145,6 +147,7 @@ fn loops(c: &mut Criterion) {
                 &no_mhd,
                 &mut out,
                 &mut [],
+                &scratch,
             )
         })
     });
@@ -154,7 +157,7 @@ fn loops(c: &mut Criterion) {
 /// The density pass of a step from converged h: every particle's h solved on its list.
 fn density_pass(
     space: &Space<3>,
-    lists: &Lists,
+    lists: &Lists<3>,
     p: &ParticleState,
     hfact: f64,
     tol: f64,

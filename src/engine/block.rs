@@ -199,11 +199,11 @@ impl Blocks {
     /// b in its list with `neighbours(a, b)`: the pairs that interact, so that the lists'
     /// margin does not change the steps. Fails with a particle whose step would be
     /// shorter than a tick.
-    pub fn assign(
+    pub fn assign<const D: usize>(
         &mut self,
         dt_own: &[f64],
         active: &[bool],
-        lists: &Lists,
+        lists: &Lists<D>,
         neighbours: impl Fn(usize, usize) -> bool + Sync,
     ) -> Result<(), usize> {
         let (tick, cap) = (self.tick, self.cap());

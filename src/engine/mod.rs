@@ -18,6 +18,7 @@ pub mod kernel;
 pub mod magnetic;
 pub mod neighbours;
 pub mod order;
+pub mod pool;
 pub mod sim;
 pub mod simd;
 pub mod space;

@@ -26,7 +26,7 @@ use std::marker::PhantomData;
 use rayon::prelude::*;
 
 use super::block::Blocks;
-use super::density::{self, DensityState, HFailure, KernelScale};
+use super::density::{self, DensityState, HFailure, KernelScale, Near};
 use super::eos::Eos;
 use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
@@ -34,6 +34,7 @@ use super::kernel::Kernel;
 use super::magnetic::MagneticState;
 use super::neighbours::{Lists, Reuse, Search, Tree, GROWTH};
 use super::order::Permutation;
+use super::pool::Pool;
 use super::space::Space;
 use super::state::{
     divergence_error, Clock, DivergenceB, InitialConditions, ParticleState, Totals,
@@ -122,7 +123,11 @@ pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD
     /// restarted engine builds its first tree: a run and its restart then walk the same
     /// trees, and so sum neighbours in the same order, to the bit.
     tree_stale: bool,
-    lists: Lists,
+    lists: Lists<D>,
+    /// The density and force passes' per-job scratch, kept from step to step: the h
+    /// solve's candidates (and a wider search's), the force gather's columns.
+    near: Pool<(Near<D>, Vec<u32>)>,
+    gather: Pool<forces::Scratch<D>>,
     /// Which leaves keep their lists from step to step (global steps only: with block
     /// steps the active particles change, and each step builds theirs).
     reuse: Reuse<D>,
@@ -267,6 +272,8 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             tree: Tree::default(),
             tree_stale: true,
             lists: Lists::default(),
+            near: Pool::default(),
+            gather: Pool::default(),
             reuse: Reuse::default(),
             sort: Permutation::default(),
             mag,
@@ -367,6 +374,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             &mhd,
             &mut self.fout,
             &mut self.mag.output,
+            &self.gather,
         );
         if MHD {
             let out = &self.mag.output;
@@ -398,32 +406,36 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         if p.is_identity() {
             return;
         }
-        // One field per task: each permutation is a serial walk of its cycles.
-        rayon::scope(|s| {
-            s.spawn(|_| p.apply(&mut self.id));
-            s.spawn(|_| p.apply(&mut self.fixed));
-            s.spawn(|_| p.apply(&mut self.active));
-            for f in [
-                &mut self.m,
-                &mut self.u,
-                &mut self.h,
-                &mut self.alpha,
-                &mut self.u_half,
-                &mut self.dt_own,
-            ] {
-                s.spawn(|_| p.apply(f));
-            }
-            for f in [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half] {
-                s.spawn(|_| p.apply(f));
-            }
-            s.spawn(|_| p.apply(&mut self.dens));
-            s.spawn(|_| p.apply(&mut self.fin));
-            s.spawn(|_| p.apply(&mut self.fout));
-            s.spawn(|_| self.mag.permute(p));
-            if let Some(b) = self.blocks.as_mut() {
-                s.spawn(|_| b.permute(p));
-            }
-        });
+        // One field per task, each permutation a serial walk of its cycles; the tasks
+        // are closures on this stack, split by rayon's joins (no task on the heap, as
+        // `rayon::scope`'s spawns would put there).
+        let mut scalars = [
+            &mut self.m,
+            &mut self.u,
+            &mut self.h,
+            &mut self.alpha,
+            &mut self.u_half,
+            &mut self.dt_own,
+        ];
+        let mut vectors = [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half];
+        let (mag, blocks) = (&mut self.mag, &mut self.blocks);
+        let mut tasks: [&mut (dyn FnMut() + Send); 9] = [
+            &mut || p.apply(&mut self.id),
+            &mut || p.apply(&mut self.fixed),
+            &mut || p.apply(&mut self.active),
+            &mut || scalars.par_iter_mut().for_each(|f| p.apply(f)),
+            &mut || vectors.par_iter_mut().for_each(|f| p.apply(f)),
+            &mut || p.apply(&mut self.dens),
+            &mut || p.apply(&mut self.fin),
+            &mut || p.apply(&mut self.fout),
+            &mut || {
+                mag.permute(p);
+                if let Some(b) = blocks.as_mut() {
+                    b.permute(p);
+                }
+            },
+        ];
+        tasks.par_iter_mut().for_each(|task| task());
     }
 
     /// The step's candidate lists: of the active particles with block steps; with
@@ -456,12 +468,13 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     fn density(&mut self) -> Result<(), EngineError> {
         let (space, tree, lists) = (&self.space, &self.tree, &self.lists);
         let (x, v, m, h) = (&self.x, &self.v, &self.m, &self.h);
-        let (acc, active, reuse) = (&self.acc, &self.active, &self.reuse);
+        let (acc, active, reuse, pool) = (&self.acc, &self.active, &self.reuse, &self.near);
         let (block, reach) = (self.params.block, self.list_reach());
         let (hfact, tol) = (self.params.hfact, self.params.h_tolerance);
         let results: Result<(), usize> = self.dens.par_iter_mut().enumerate().try_for_each_init(
-            || (density::Near::default(), Vec::new()),
-            |(near, wider), (i, out)| {
+            || pool.lend(),
+            |lent, (i, out)| {
+                let (near, wider) = &mut **lent;
                 if !active[i] {
                     return Ok(());
                 }

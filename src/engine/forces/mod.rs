@@ -14,6 +14,7 @@ use rayon::prelude::*;
 use super::density::KernelScale;
 use super::kernel::Kernel;
 use super::neighbours::Lists;
+use super::pool::Pool;
 use super::simd;
 use super::space::Space;
 use hydro::{Dissipation, ForceIn, ForceTerm, Pair};
@@ -63,7 +64,7 @@ pub struct MhdPass<'a> {
 pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
     space: &Space<D>,
     hmax: f64,
-    lists: &Lists,
+    lists: &Lists<D>,
     input: &[ForceIn<D>],
     fixed: &[bool],
     active: &[bool],
@@ -71,6 +72,7 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
     mhd: &MhdPass,
     out: &mut [ForceOut<D>],
     mout: &mut [MhdOut],
+    scratch: &Pool<Scratch<D>>,
 ) {
     if MHD {
         out.par_iter_mut()
@@ -88,13 +90,24 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
         out.par_iter_mut()
             .enumerate()
             .filter(|(a, _)| active[*a])
-            .for_each_init(Scratch::default, |scratch, (a, o)| {
-                *o = if fixed[a] {
-                    ForceOut::default()
-                } else {
-                    gather_hydro::<D, K, COND>(a, space, hmax, lists.of(a), input, diss, scratch)
-                }
-            });
+            .for_each_init(
+                || scratch.lend(),
+                |scratch, (a, o)| {
+                    *o = if fixed[a] {
+                        ForceOut::default()
+                    } else {
+                        gather_hydro::<D, K, COND>(
+                            a,
+                            space,
+                            hmax,
+                            lists.of(a),
+                            input,
+                            diss,
+                            scratch,
+                        )
+                    }
+                },
+            );
     }
 }
 
@@ -155,7 +168,7 @@ const _: () = assert!(
 
 /// One thread's working space for the hydro sums of a particle: a block of its
 /// neighbours' inputs, copied out by field, and the pair terms the pair loop leaves.
-struct Scratch<const D: usize> {
+pub struct Scratch<const D: usize> {
     columns: Box<Columns<D>>,
     terms: Box<[ForceTerm<D>; BLOCK]>,
 }
@@ -387,7 +400,7 @@ impl<const D: usize> Sums<D> {
 fn gather_mhd<const D: usize, K: Kernel, const COND: bool>(
     a: usize,
     space: &Space<D>,
-    lists: &Lists,
+    lists: &Lists<D>,
     input: &[ForceIn<D>],
     diss: &Dissipation,
     mhd: &MhdPass,
@@ -437,7 +450,7 @@ mod tests {
     use crate::engine::neighbours::{Search, Tree};
 
     /// A jittered periodic box of particles with varied h, velocities and pressures.
-    fn particles<const D: usize, K: Kernel>(n: usize) -> (Space<D>, Vec<ForceIn<D>>, Lists) {
+    fn particles<const D: usize, K: Kernel>(n: usize) -> (Space<D>, Vec<ForceIn<D>>, Lists<D>) {
         let space = Space::<D>::new([0.0; D], [1.0; D], [true; D]);
         let mut rng = crate::scenes::lattice::Lcg(11);
         let mut next = || rng.next_f64();
@@ -498,6 +511,7 @@ mod tests {
             &no_mhd,
             &mut out,
             &mut [],
+            &Pool::default(),
         );
         let bits = |o: &ForceOut<D>| (o.a.map(f64::to_bits), o.du_dt.to_bits(), o.v_sig.to_bits());
         let mut scratch = Scratch::default();
