@@ -103,8 +103,9 @@ pub struct Near<const D: usize> {
 }
 
 impl<const D: usize> Near<D> {
-    /// Fills in the candidates of particle `i` (itself left out), whose pairs within
-    /// `radius` are all that the sums will count.
+    /// Fills in the candidates of particle `i`, whose pairs within `radius` are all that
+    /// the sums will count. `candidates` must leave `i` out (as the step's lists do): a
+    /// copy of them is then one move of memory rather than a test per candidate.
     pub fn fill(
         &mut self,
         space: &Space<D>,
@@ -124,8 +125,7 @@ impl<const D: usize> Near<D> {
                 self.m.clear();
                 // Filled column by column: the others extend from slices of known length,
                 // so they reserve once instead of checking capacity per element.
-                self.j
-                    .extend(candidates.iter().filter(|&&j| j as usize != i));
+                self.j.extend_from_slice(candidates);
                 let xi = &x[i];
                 let xj = |&j: &u32| &x[j as usize];
                 if space.inside_by(xi, radius) {
@@ -433,7 +433,8 @@ mod tests {
         }
         x.push(x[0]);
         let m: Vec<f64> = (0..x.len()).map(|j| 1.0 + 0.1 * (j % 3) as f64).collect();
-        let candidates = (0..x.len() as u32).collect();
+        // Particle 0's candidates: every other (one at its very position).
+        let candidates = (1..x.len() as u32).collect();
         (space, x, m, candidates)
     }
 

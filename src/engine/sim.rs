@@ -495,6 +495,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                             guess = wanted;
                             wider.clear();
                             tree.find(space, &x[i], radius, 0.0, x, h, wider);
+                            wider.retain(|&j| j as usize != i);
                             near.fill(space, i, radius, x, m, wider);
                         }
                         Err(HFailure::NoConvergence) => return Err(i),
