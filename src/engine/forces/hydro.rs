@@ -84,15 +84,6 @@ pub struct ForceTerm<const D: usize> {
     pub v_sig: f64,
 }
 
-impl<const D: usize> ForceTerm<D> {
-    /// What a neighbour outside the support adds.
-    pub const ZERO: Self = ForceTerm {
-        dv_dt: [0.0; D],
-        du_dt: 0.0,
-        v_sig: 0.0,
-    };
-}
-
 /// The viscous pressure q_a of Ph18 eq. 39 for one pair (zero for receding pairs).
 #[inline(always)]
 pub fn viscous_pressure(rho: f64, alpha: f64, cs: f64, beta: f64, vdotr: f64) -> f64 {

@@ -17,7 +17,7 @@ use super::neighbours::Lists;
 use super::pool::Pool;
 use super::simd;
 use super::space::Space;
-use hydro::{Dissipation, ForceIn, ForceTerm, Pair};
+use hydro::{Dissipation, ForceIn, Pair};
 use mhd::{MhdIn, MhdParams};
 
 /// What the force pass leaves for each particle.
@@ -170,7 +170,7 @@ const _: () = assert!(
 /// neighbours' inputs, copied out by field, and the pair terms the pair loop leaves.
 pub struct Scratch<const D: usize> {
     columns: Box<Columns<D>>,
-    terms: Box<[ForceTerm<D>; BLOCK]>,
+    terms: Box<Terms<D>>,
 }
 
 impl<const D: usize> Default for Scratch<D> {
@@ -183,9 +183,21 @@ impl<const D: usize> Default for Scratch<D> {
                 scalars: [[0.0; BLOCK]; SCALARS],
                 len: 0,
             }),
-            terms: Box::new([ForceTerm::ZERO; BLOCK]),
+            terms: Box::new(Terms {
+                dv_dt: [[0.0; BLOCK]; D],
+                du_dt: [0.0; BLOCK],
+                v_sig: [0.0; BLOCK],
+            }),
         }
     }
+}
+
+/// The pair terms of a block by field (`ForceTerm`'s fields as columns), so that the
+/// pair loop's stores and the sums' loads are of contiguous memory.
+struct Terms<const D: usize> {
+    dv_dt: [[f64; BLOCK]; D],
+    du_dt: [f64; BLOCK],
+    v_sig: [f64; BLOCK],
 }
 
 /// Up to `BLOCK` interacting neighbours of one particle a by field (structure of
@@ -279,20 +291,25 @@ impl<const D: usize> Columns<D> {
     }
 }
 
-/// The pair terms of particle `pa` with the first `terms.len()` neighbours in `columns`,
-/// in a loop without branches.
+/// The pair terms of particle `pa` with the neighbours in `columns`, in a loop without
+/// branches.
 #[inline(always)]
 fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
     pa: &ForceIn<D>,
     diss: &Dissipation,
     columns: &Columns<D>,
-    terms: &mut [ForceTerm<D>],
+    terms: &mut Terms<D>,
 ) {
-    // `take(BLOCK)` tells the compiler that j < BLOCK: no bounds checks on the columns.
-    for (j, term) in terms.iter_mut().enumerate().take(BLOCK) {
+    // The bound tells the compiler that j < BLOCK: no bounds checks on the columns.
+    for j in 0..columns.len.min(BLOCK) {
         let (dx, pb) = columns.get(j);
         let g = geometry::<D, K>(&dx, columns.r2[j].sqrt(), &pa.scale, &pb.scale);
-        *term = hydro::force_pair::<D, COND>(pa, &pb, &g, diss);
+        let t = hydro::force_pair::<D, COND>(pa, &pb, &g, diss);
+        for k in 0..D {
+            terms.dv_dt[k][j] = t.dv_dt[k];
+        }
+        terms.du_dt[j] = t.du_dt;
+        terms.v_sig[j] = t.v_sig;
     }
 }
 
@@ -311,7 +328,7 @@ unsafe fn pair_terms_avx2<const D: usize, K: Kernel, const COND: bool>(
     pa: &ForceIn<D>,
     diss: &Dissipation,
     columns: &Columns<D>,
-    terms: &mut [ForceTerm<D>],
+    terms: &mut Terms<D>,
 ) {
     pair_terms::<D, K, COND>(pa, diss, columns, terms)
 }
@@ -341,7 +358,7 @@ fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
             s.columns.gather::<K, false>(space, pa, rest, input)
         };
         rest = &rest[read..];
-        let (columns, terms) = (&*s.columns, &mut s.terms[..s.columns.len]);
+        let (columns, terms) = (&*s.columns, &mut *s.terms);
         #[cfg(target_arch = "x86_64")]
         if simd::has_avx2() {
             // SAFETY: the CPU supports AVX2, checked just above.
@@ -351,7 +368,7 @@ fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
         }
         #[cfg(not(target_arch = "x86_64"))]
         pair_terms::<D, K, COND>(pa, diss, columns, terms);
-        sums.add(terms);
+        sums.add(terms, columns.len);
     }
     sums.total()
 }
@@ -374,16 +391,17 @@ impl<const D: usize> Default for Sums<D> {
 }
 
 impl<const D: usize> Sums<D> {
-    /// Adds a block's terms: all but the last block must be full (`BLOCK`).
-    fn add(&mut self, terms: &[ForceTerm<D>]) {
+    /// Adds the first `len` terms of a block: all but the last block must be full
+    /// (`BLOCK`).
+    fn add(&mut self, terms: &Terms<D>, len: usize) {
         for k in 0..D {
-            self.a[k].add_of(terms, |t| t.dv_dt[k]);
+            self.a[k].add_of(&terms.dv_dt[k][..len], |t| *t);
         }
-        self.du_dt.add_of(terms, |t| t.du_dt);
+        self.du_dt.add_of(&terms.du_dt[..len], |t| *t);
         // The largest is the same in any order.
-        self.v_sig = terms
+        self.v_sig = terms.v_sig[..len]
             .iter()
-            .fold(self.v_sig, |m, t| if t.v_sig > m { t.v_sig } else { m });
+            .fold(self.v_sig, |m, &t| if t > m { t } else { m });
     }
 
     fn total(&self) -> ForceOut<D> {
@@ -560,10 +578,10 @@ mod tests {
                     .columns
                     .gather::<K, false>(&space, &input[a], rest, &input);
                 rest = &rest[read..];
-                let terms = &mut scratch.terms[..scratch.columns.len];
-                pair_terms::<D, K, true>(&input[a], &diss, &scratch.columns, terms);
-                sums.add(terms);
-                kept += terms.len();
+                let len = scratch.columns.len;
+                pair_terms::<D, K, true>(&input[a], &diss, &scratch.columns, &mut scratch.terms);
+                sums.add(&scratch.terms, len);
+                kept += len;
                 blocks += 1;
             }
             assert_eq!(kept, interacting, "{a}");
