@@ -98,8 +98,9 @@ fn loops(c: &mut Criterion) {
     let (hfact, tol) = (set.config.hfact, set.config.h_tolerance);
     let radius = |i: usize| reach * p.h[i];
     let mut dens = vec![DensityState::default(); n];
+    let near = Pool::default();
     g.bench_function("density", |b| {
-        b.iter(|| density_pass(&set.space, &lists, p, hfact, tol, radius, &mut dens))
+        b.iter(|| density_pass(&set.space, &lists, p, hfact, tol, radius, &near, &mut dens))
     });
 
     let EosSpec::Adiabatic { gamma } = set.config.eos else {
@@ -154,7 +155,9 @@ fn loops(c: &mut Criterion) {
     g.finish();
 }
 
-/// The density pass of a step from converged h: every particle's h solved on its list.
+/// The density pass of a step from converged h: every particle's h solved on its list,
+/// with the candidates' scratch lent from `near` as the engine lends it.
+#[allow(clippy::too_many_arguments)]
 fn density_pass(
     space: &Space<3>,
     lists: &Lists<3>,
@@ -162,17 +165,19 @@ fn density_pass(
     hfact: f64,
     tol: f64,
     radius: impl Fn(usize) -> f64 + Sync,
+    near: &Pool<Near<3>>,
     out: &mut [DensityState],
 ) {
     use rayon::prelude::*;
-    out.par_iter_mut()
-        .enumerate()
-        .for_each_init(Near::default, |near, (i, d)| {
+    out.par_iter_mut().enumerate().for_each_init(
+        || near.lend(),
+        |near, (i, d)| {
             near.fill(space, i, radius(i), &p.x, &p.m, lists.of(i));
             *d =
                 density::solve_h::<3, M4>(i, p.h[i], hfact, tol, radius(i), &p.m, &p.v, &p.a, near)
                     .expect("h converges within the lists' reach from the last step's h");
-        });
+        },
+    );
 }
 
 criterion_group!(benches, loops);

@@ -132,6 +132,14 @@ impl<const D: usize> Tree<D> {
         self.nodes.iter().filter(|node| node.left == 0)
     }
 
+    /// The leaves' indices in the node array, in the order of `leaves`.
+    fn leaf_indices(&self) -> impl Iterator<Item = u32> + '_ {
+        let leaves = self.nodes.iter().enumerate();
+        leaves
+            .filter(|(_, node)| node.left == 0)
+            .map(|(n, _)| n as u32)
+    }
+
     /// Largest h in the tree.
     pub fn hmax(&self) -> f64 {
         self.nodes.first().map_or(0.0, |n| n.hmax)
@@ -276,14 +284,9 @@ impl<const D: usize> Lists<D> {
         }
         self.lists.resize_with(n, Vec::new);
         self.walked.clear();
-        let leaves = tree
-            .nodes
-            .iter()
-            .enumerate()
-            .filter(|(_, node)| node.left == 0);
-        for (l, (node, _)) in leaves.enumerate() {
+        for (l, node) in tree.leaf_indices().enumerate() {
             if walk(l) {
-                self.walked.push(node as u32);
+                self.walked.push(node);
             }
         }
         let pool = &self.scratch;

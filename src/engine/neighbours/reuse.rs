@@ -71,12 +71,7 @@ impl<const D: usize> Reuse<D> {
         self.h_low.clear();
         self.h_low.extend_from_slice(h);
         self.leaf_nodes.clear();
-        let leaves = tree
-            .nodes
-            .iter()
-            .enumerate()
-            .filter(|(_, node)| node.left == 0);
-        self.leaf_nodes.extend(leaves.map(|(n, _)| n as u32));
+        self.leaf_nodes.extend(tree.leaf_indices());
         self.stale.clear();
         self.stale.resize(self.leaf_nodes.len(), true);
         self.radius.clear();
