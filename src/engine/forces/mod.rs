@@ -92,19 +92,11 @@ pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
             .filter(|(a, _)| active[*a])
             .for_each_init(
                 || scratch.lend(),
-                |scratch, (a, o)| {
+                |lent, (a, o)| {
                     *o = if fixed[a] {
                         ForceOut::default()
                     } else {
-                        gather_hydro::<D, K, COND>(
-                            a,
-                            space,
-                            hmax,
-                            lists.of(a),
-                            input,
-                            diss,
-                            scratch,
-                        )
+                        gather_hydro::<D, K, COND>(a, space, hmax, lists.of(a), input, diss, lent)
                     }
                 },
             );
@@ -166,8 +158,9 @@ const _: () = assert!(
     "blocks must hold whole lanes"
 );
 
-/// One thread's working space for the hydro sums of a particle: a block of its
-/// neighbours' inputs, copied out by field, and the pair terms the pair loop leaves.
+/// A job's working space for the hydro sums of a particle (lent from the engine's pool):
+/// a block of its neighbours' inputs, copied out by field, and the pair terms the pair
+/// loop leaves.
 pub struct Scratch<const D: usize> {
     columns: Box<Columns<D>>,
     terms: Box<Terms<D>>,
