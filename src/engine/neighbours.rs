@@ -381,9 +381,10 @@ fn list_leaf<const D: usize>(
     );
 }
 
-/// One thread's working space for the lists of a leaf: the leaf's candidates, gathered
-/// once so that the filter of each of its particles reads contiguous memory, with
-/// coordinates by component (structure of arrays) so that the distance loops vectorise.
+/// A job's working space for the lists of a leaf (lent from the lists' pool): the leaf's
+/// candidates, gathered once so that the filter of each of its particles reads
+/// contiguous memory, with coordinates by component (structure of arrays) so that the
+/// distance loops vectorise.
 #[derive(Debug)]
 pub struct Scratch<const D: usize> {
     cand: Vec<u32>,

@@ -419,7 +419,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         ];
         let mut vectors = [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half];
         let (mag, blocks) = (&mut self.mag, &mut self.blocks);
-        let mut tasks: [&mut (dyn FnMut() + Send); 9] = [
+        let mut tasks: [&mut (dyn FnMut() + Send); 10] = [
             &mut || p.apply(&mut self.id),
             &mut || p.apply(&mut self.fixed),
             &mut || p.apply(&mut self.active),
@@ -428,8 +428,8 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             &mut || p.apply(&mut self.dens),
             &mut || p.apply(&mut self.fin),
             &mut || p.apply(&mut self.fout),
+            &mut || mag.permute(p),
             &mut || {
-                mag.permute(p);
                 if let Some(b) = blocks.as_mut() {
                     b.permute(p);
                 }
