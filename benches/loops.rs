@@ -172,10 +172,22 @@ fn density_pass(
     out.par_iter_mut().enumerate().for_each_init(
         || near.lend(),
         |near, (i, d)| {
-            near.fill(space, i, radius(i), &p.x, &p.m, lists.of(i));
-            *d =
-                density::solve_h::<3, M4>(i, p.h[i], hfact, tol, radius(i), &p.m, &p.v, &p.a, near)
-                    .expect("h converges within the lists' reach from the last step's h");
+            let candidates = lists.of(i);
+            near.fill(space, i, radius(i), &p.x, &p.m, candidates);
+            let (m, v, a) = (&p.m, &p.v, &p.a);
+            *d = density::solve_h::<3, M4>(
+                i,
+                p.h[i],
+                hfact,
+                tol,
+                radius(i),
+                m,
+                v,
+                a,
+                near,
+                candidates,
+            )
+            .expect("h converges within the lists' reach from the last step's h");
         },
     );
 }

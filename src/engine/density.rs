@@ -86,7 +86,6 @@ pub fn kernel_terms<const D: usize, K: Kernel>(r: f64, h: f64) -> KernelTerms {
 /// by every iteration of the h solve (a per-thread scratch, reused between particles).
 #[derive(Debug, Clone, Default)]
 pub struct Near<const D: usize> {
-    j: Vec<u32>,
     dx: Vec<[f64; D]>,
     r2: Vec<f64>,
     /// |dx|, taken once here rather than in every iteration of the h solve.
@@ -103,9 +102,10 @@ pub struct Near<const D: usize> {
 }
 
 impl<const D: usize> Near<D> {
-    /// Fills in the candidates of particle `i`, whose pairs within `radius` are all that
-    /// the sums will count. `candidates` must leave `i` out (as the step's lists do): a
-    /// copy of them is then one move of memory rather than a test per candidate.
+    /// Fills in the separations of particle `i` from its candidates, whose pairs within
+    /// `radius` are all that the sums will count. `candidates` must leave `i` out (as the
+    /// step's lists do), and the sums at the converged h (`solve_h`) are to be given the
+    /// same slice.
     pub fn fill(
         &mut self,
         space: &Space<D>,
@@ -118,26 +118,25 @@ impl<const D: usize> Near<D> {
         simd::wide(
             #[inline(always)]
             || {
-                self.j.clear();
                 self.dx.clear();
                 self.r2.clear();
                 self.r.clear();
                 self.m.clear();
-                // Filled column by column: the others extend from slices of known length,
-                // so they reserve once instead of checking capacity per element.
-                self.j.extend_from_slice(candidates);
+                // Filled column by column: each extends from a slice of known length, so
+                // it reserves once instead of checking capacity per element.
                 let xi = &x[i];
                 let xj = |&j: &u32| &x[j as usize];
                 if space.inside_by(xi, radius) {
-                    self.dx.extend(self.j.iter().map(|j| vec::sub(xi, xj(j))));
+                    self.dx
+                        .extend(candidates.iter().map(|j| vec::sub(xi, xj(j))));
                 } else {
                     self.dx
-                        .extend(self.j.iter().map(|j| space.separation(xi, xj(j))));
+                        .extend(candidates.iter().map(|j| space.separation(xi, xj(j))));
                 }
                 self.r2.extend(self.dx.iter().map(vec::norm2));
                 self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
-                self.m.extend(self.j.iter().map(|&j| m[j as usize]));
-                let n = self.j.len();
+                self.m.extend(candidates.iter().map(|&j| m[j as usize]));
+                let n = candidates.len();
                 for scratch in [&mut self.w, &mut self.dw_dh, &mut self.m_dw_dr_r] {
                     scratch.resize(n, 0.0);
                 }
@@ -232,7 +231,7 @@ impl Sums {
 /// finite v and a, which the engine checks every step: an infinite one outside the
 /// support would give inf x 0 = NaN where a branch would have skipped it. div v and
 /// curl v come from the D x D sums of v_ab grad W, so that a pair adds D^2 + 1 products
-/// rather than D^2 + 5.
+/// rather than D^2 + 5. `candidates` are those `near` was filled from.
 fn sums_at<const D: usize, K: Kernel>(
     i: usize,
     h: f64,
@@ -240,6 +239,7 @@ fn sums_at<const D: usize, K: Kernel>(
     v: &[[f64; D]],
     a: &[[f64; D]],
     near: &mut Near<D>,
+    candidates: &[u32],
 ) -> Sums {
     simd::wide(
         #[inline(always)]
@@ -253,7 +253,7 @@ fn sums_at<const D: usize, K: Kernel>(
                 grad_v: [[0.0; 3]; 3],
                 n: 0,
             };
-            let pair = near.j.iter().zip(&near.dx);
+            let pair = candidates.iter().zip(&near.dx);
             for (&m_dw_dr_r, (&j, dx)) in near.m_dw_dr_r.iter().zip(pair) {
                 let j = j as usize;
                 // m_b grad_a W_ab = m_b (x_a - x_b) (dW/dr) / r
@@ -288,7 +288,8 @@ pub enum HFailure {
 }
 
 /// Solves for h of particle `i` from the guess `h0`, with neighbours known within
-/// `search_radius`, and returns the particle's density state at that h.
+/// `search_radius` (the `candidates` that `near` was filled from), and returns the
+/// particle's density state at that h.
 ///
 /// Newton-Raphson stops when its step changes h by less than `tol h`. The state is then
 /// evaluated once more at the new h, so that rho, Omega, div v and curl v are exactly the
@@ -306,6 +307,7 @@ pub fn solve_h<const D: usize, K: Kernel>(
     v: &[[f64; D]],
     a: &[[f64; D]],
     near: &mut Near<D>,
+    candidates: &[u32],
 ) -> Result<DensityState, HFailure> {
     let fits = |h: f64| K::RADIUS * h <= search_radius;
     // f(h) and f'(h) of the iteration, from rho and drho/dh alone.
@@ -316,7 +318,7 @@ pub fn solve_h<const D: usize, K: Kernel>(
     };
     // The state at the h found: every sum, velocity derivatives included.
     let finish = |near: &mut Near<D>, h: f64| {
-        let s = sums_at::<D, K>(i, h, m, v, a, near);
+        let s = sums_at::<D, K>(i, h, m, v, a, near, candidates);
         // Omega = 1 - (dh/drho) sum m dW/dh with dh/drho = -h/(d rho) (Price 2012 eq. 28).
         let omega = 1.0 + h / (D as f64 * s.rho) * s.drho_dh;
         // div v = -sum/(Omega rho), curl v = +sum/(Omega rho) (Price 2012 eqs. 100-101).
@@ -454,7 +456,7 @@ mod tests {
         let (mut rho, mut drho_dh) = (m[0] * self_terms.w, m[0] * self_terms.dw_dh);
         let mut inside = 0u32;
         let r2max = (K::RADIUS * h) * (K::RADIUS * h);
-        for ((&j, &r), &r2) in near.j.iter().zip(&near.r).zip(&near.r2) {
+        for ((&j, &r), &r2) in candidates.iter().zip(&near.r).zip(&near.r2) {
             if r2 < r2max && r2 > 0.0 {
                 let t = kernel_terms::<D, K>(r, h);
                 rho += m[j as usize] * t.w;
@@ -463,7 +465,7 @@ mod tests {
             }
         }
         assert!(
-            inside > 20 && inside as usize + 20 < near.j.len(),
+            inside > 20 && inside as usize + 20 < candidates.len(),
             "{inside}"
         );
         // The lanes of `simd::sum` add in another order than one by one: round-off.
@@ -501,7 +503,11 @@ mod tests {
         // antisymmetric part give to round-off, and the size that bounds it.
         let (mut div_a, mut grad_v) = (0.0, [[0.0; 3]; 3]);
         let (mut div, mut curl, mut size) = (0.0, [0.0; 3], 0.0);
-        for ((&j, dx), (&r, &r2)) in near.j.iter().zip(&near.dx).zip(near.r.iter().zip(&near.r2)) {
+        for ((&j, dx), (&r, &r2)) in candidates
+            .iter()
+            .zip(&near.dx)
+            .zip(near.r.iter().zip(&near.r2))
+        {
             if !(r2 < r2max && r2 > 0.0) {
                 continue;
             }
@@ -522,7 +528,7 @@ mod tests {
             }
             size += vec::norm2(&vab).sqrt() * vec::norm2(&grad).sqrt();
         }
-        let all = sums_at::<D, K>(0, h, &m, &v, &a, &mut near);
+        let all = sums_at::<D, K>(0, h, &m, &v, &a, &mut near, &candidates);
         assert_eq!(bits((all.rho, all.drho_dh)), want, "{}", K::NAME);
         assert_eq!(all.n, inside);
         assert!(div != 0.0 && div_a != 0.0, "{div} {div_a}");

@@ -481,10 +481,14 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 // The step's lists hold every b within reach h_a (old h), or with
                 // global steps what `reuse` found of it if kept from an earlier step.
                 let mut radius = if block { reach * h[i] } else { reuse.radius(i) };
-                near.fill(space, i, radius, x, m, lists.of(i));
+                let mut candidates = lists.of(i);
+                near.fill(space, i, radius, x, m, candidates);
                 let mut guess = h[i];
                 for _ in 0..20 {
-                    match density::solve_h::<D, K>(i, guess, hfact, tol, radius, m, v, acc, near) {
+                    let solved = density::solve_h::<D, K>(
+                        i, guess, hfact, tol, radius, m, v, acc, near, candidates,
+                    );
+                    match solved {
                         Ok(state) => {
                             *out = state;
                             return Ok(());
@@ -496,7 +500,8 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                             wider.clear();
                             tree.find(space, &x[i], radius, 0.0, x, h, wider);
                             wider.retain(|&j| j as usize != i);
-                            near.fill(space, i, radius, x, m, wider);
+                            candidates = wider;
+                            near.fill(space, i, radius, x, m, candidates);
                         }
                         Err(HFailure::NoConvergence) => return Err(i),
                     }
