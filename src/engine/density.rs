@@ -82,8 +82,9 @@ pub fn kernel_terms<const D: usize, K: Kernel>(r: f64, h: f64) -> KernelTerms {
     }
 }
 
-/// One particle's candidate neighbours with their separations, computed once and read
-/// by every iteration of the h solve (a per-thread scratch, reused between particles).
+/// What one particle's h solve reads of its candidate neighbours (the list itself is
+/// read where it lies): their separations and masses, computed once and read by every
+/// iteration (a per-thread scratch, reused between particles).
 #[derive(Debug, Clone, Default)]
 pub struct Near<const D: usize> {
     dx: Vec<[f64; D]>,
