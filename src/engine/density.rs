@@ -310,6 +310,12 @@ pub fn solve_h<const D: usize, K: Kernel>(
     near: &mut Near<D>,
     candidates: &[u32],
 ) -> Result<DensityState, HFailure> {
+    // The sums zip the list with the scratch: another list would pair the wrong rows.
+    assert_eq!(
+        candidates.len(),
+        near.r.len(),
+        "candidates not those filled"
+    );
     let fits = |h: f64| K::RADIUS * h <= search_radius;
     // f(h) and f'(h) of the iteration, from rho and drho/dh alone.
     let eval = |near: &mut Near<D>, h: f64| {
