@@ -214,7 +214,7 @@ impl<'a, const D: usize> Search<'a, D> {
 ///
 /// The tree must have been built or refitted with the same `h`: its node h bounds prune
 /// the walk and bound the reach of the periodic-image shortcut.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Lists<const D: usize> {
     /// Particle -> its slot in the tree's order.
     slot_of: Vec<u32>,
@@ -223,17 +223,6 @@ pub struct Lists<const D: usize> {
     /// The leaves (their indices in the tree's nodes) that a build walks.
     walked: Vec<u32>,
     scratch: Pool<Scratch<D>>,
-}
-
-impl<const D: usize> Default for Lists<D> {
-    fn default() -> Self {
-        Lists {
-            slot_of: Vec::new(),
-            lists: Vec::new(),
-            walked: Vec::new(),
-            scratch: Pool::default(),
-        }
-    }
 }
 
 impl<const D: usize> Lists<D> {
