@@ -355,7 +355,22 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         self.tree.refit_h(&self.h);
         self.check_support()?;
         if grew {
-            self.build_lists(true);
+            if block {
+                self.build_lists(true);
+            } else if built {
+                // The epoch began with this evaluation and nothing has moved: only the
+                // leaves that a grown h reaches need new lists.
+                let reach = self.list_reach();
+                self.reuse.regrow(&self.tree, &self.space, &self.h, reach);
+                self.build_lists(false);
+            } else {
+                // Every list is now of these positions and h: an epoch of its own. Kept
+                // from the last one, the h that grew would leave their leaves and the
+                // leaves around them no slack until the next tree build.
+                self.build_lists(true);
+                self.reuse
+                    .start(&self.tree, &self.x, &self.h, self.list_reach());
+            }
         }
         self.prepare_forces(dt);
         let diss = self.params.dissipation;

@@ -4,10 +4,11 @@
 //! lists, while the leaves near the waves are rebuilt every step.
 //!
 //! Why a kept list still holds every pair. Lists built at step n hold every b with
-//! r_ab(n) < reach max(h_a(n), h_b(n)) (`Lists`). Take the tree's last build as the
-//! epoch, and for each particle c the largest distance u_c it has been from its place
-//! then, and its smallest h since, h_low,c; both bound what happened between n and now
-//! (m): |x_c(m) - x_c(n)| <= 2 u_c, and h_c(n) >= h_low,c. An unlisted b then has
+//! r_ab(n) < reach max(h_a(n), h_b(n)) (`Lists`). Take the last time every list was
+//! built (a tree build, or a pass whose h grew past `GROWTH`) as the epoch, and for each
+//! particle c the largest distance u_c it has been from its place then, and its smallest
+//! h since, h_low,c; both bound what happened between n and now (m):
+//! |x_c(m) - x_c(n)| <= 2 u_c, and h_c(n) >= h_low,c. An unlisted b then has
 //!
 //!   r_ab(m) >= r_ab(n) - 2 u_a - 2 u_b >= reach h_low,c - 2 u_a - 2 u_b  (c = a or b).
 //!
@@ -30,7 +31,7 @@
 
 use rayon::prelude::*;
 
-use super::{box_gap2, Search, Space, Tree};
+use super::{box_gap2, Node, Search, Space, Tree};
 
 /// How much an h may grow in one density pass and leave the kept lists complete; the
 /// engine rebuilds every list after a pass in which some h grew more. The lists' margin
@@ -49,8 +50,10 @@ pub struct Reuse<const D: usize> {
     /// which is the next plan's.
     h_low: Vec<f64>,
     /// Per node: the largest u and the smallest slack below it.
-    node_moved: Vec<f64>,
-    node_slack: Vec<f64>,
+    node_bounds: Vec<(f64, f64)>,
+    /// Per node (`regrow`): the largest reach of a particle below it whose h grew past
+    /// GROWTH, 0 if none did.
+    node_grown: Vec<f64>,
     /// The leaves' node indices, in tree order.
     leaf_nodes: Vec<u32>,
     /// Per leaf, in tree order: its smallest slack if it keeps its lists, else NaN.
@@ -62,7 +65,9 @@ pub struct Reuse<const D: usize> {
 }
 
 impl<const D: usize> Reuse<D> {
-    /// Begins an epoch at a tree just built (every list to be rebuilt).
+    /// Begins an epoch at a tree just built (every list to be rebuilt), or after every
+    /// list was rebuilt at the tree's current positions and h (the leaves are the
+    /// tree's, which a refit keeps).
     pub fn start(&mut self, tree: &Tree<D>, x: &[[f64; D]], h: &[f64], reach: f64) {
         self.origin.clear();
         self.origin.extend_from_slice(x);
@@ -95,31 +100,19 @@ impl<const D: usize> Reuse<D> {
             });
         let slack =
             |c: usize| reach * self.h_low[c] - support * GROWTH * h[c] - 2.0 * self.moved[c];
-        // The leaves, which hold every particle, in parallel; then the inner nodes from
-        // their children, which come after their parent: a reverse sweep sees them first.
-        let nodes = &tree.nodes;
-        self.node_moved.resize(nodes.len(), 0.0);
-        self.node_slack.resize(nodes.len(), 0.0);
         let moved = &self.moved;
-        nodes
-            .par_iter()
-            .zip(self.node_moved.par_iter_mut())
-            .zip(self.node_slack.par_iter_mut())
-            .filter(|((node, _), _)| node.left == 0)
-            .for_each(|((leaf, u), s)| {
-                (*u, *s) = tree.order[leaf.start as usize..leaf.end as usize]
+        per_node(
+            tree,
+            &mut self.node_bounds,
+            |leaf| {
+                tree.order[leaf.start as usize..leaf.end as usize]
                     .iter()
                     .fold((0.0, f64::INFINITY), |(u, s), &c| {
                         (moved[c as usize].max(u), slack(c as usize).min(s))
-                    });
-            });
-        for (n, node) in nodes.iter().enumerate().rev() {
-            if node.left != 0 {
-                let (l, r) = (node.left as usize, node.right as usize);
-                self.node_moved[n] = self.node_moved[l].max(self.node_moved[r]);
-                self.node_slack[n] = self.node_slack[l].min(self.node_slack[r]);
-            }
-        }
+                    })
+            },
+            |(ul, sl), (ur, sr)| (ul.max(ur), sl.min(sr)),
+        );
         let mut leaf_slack = std::mem::take(&mut self.leaf_slack);
         let this = &*self;
         this.leaf_nodes
@@ -147,31 +140,66 @@ impl<const D: usize> Reuse<D> {
     /// and its smallest slack at least twice the leaf's largest u.
     fn kept_slack(&self, tree: &Tree<D>, space: &Space<D>, n: usize, reach: f64) -> f64 {
         let leaf = &tree.nodes[n];
-        let (slack, moved) = (self.node_slack[n], self.node_moved[n]);
+        let (moved, slack) = self.node_bounds[n];
         if slack < 2.0 * moved {
             return f64::NAN;
         }
-        let mut stack = [0u32; 64];
-        let mut top = 1;
-        while top > 0 {
-            top -= 1;
-            let id = stack[top] as usize;
-            let node = &tree.nodes[id];
+        let partner_may_come = reaches_leaf(tree, |id, node| {
             let r = reach * leaf.hmax.max(node.hmax);
-            if box_gap2(space, leaf, node) >= r * r {
-                continue;
-            }
-            if 2.0 * self.node_moved[id] <= slack && self.node_slack[id] >= 2.0 * moved {
-                continue;
-            }
-            if node.left == 0 {
-                return f64::NAN;
-            }
-            stack[top] = node.right;
-            stack[top + 1] = node.left;
-            top += 2;
+            let (node_moved, node_slack) = self.node_bounds[id];
+            box_gap2(space, leaf, node) >= r * r
+                || (2.0 * node_moved <= slack && node_slack >= 2.0 * moved)
+        });
+        if partner_may_come {
+            f64::NAN
+        } else {
+            slack
         }
-        slack
+    }
+
+    /// After the density pass of an epoch's first evaluation (nothing has moved since
+    /// `start`) in which some h grew past `GROWTH` times its h at the start, `h` being
+    /// the new ones: marks stale (for `Lists::build_stale`) the leaves within reach of a
+    /// particle that grew so, reach times its new h, and takes the new h into h_low, a
+    /// grown particle's in place of its start.
+    ///
+    /// Why the other lists serve the force pass and later plans: a kept list of a (not
+    /// grown, h_a <= GROWTH h_a,start < reach / support h_a,start) holds every b within
+    /// reach max(h_a,start, h_b,start), so every b within support h_a, and every b that
+    /// did not grow within support h_b; a grown b lies farther than reach h_b from every
+    /// kept leaf, beyond its support and beyond what h_low,b = h_b asks of the list. In
+    /// 3D Sod the walls' outer layers and the fluid at the interface grow by up to 16 %
+    /// from the initial conditions' h: this rebuilds the leaves around them rather than
+    /// every list.
+    pub fn regrow(&mut self, tree: &Tree<D>, space: &Space<D>, h: &[f64], reach: f64) {
+        let h_low = &self.h_low;
+        let grown = |c: usize| h[c] > GROWTH * h_low[c];
+        per_node(
+            tree,
+            &mut self.node_grown,
+            |leaf| {
+                tree.order[leaf.start as usize..leaf.end as usize]
+                    .iter()
+                    .filter(|&&c| grown(c as usize))
+                    .fold(0.0_f64, |g, &c| g.max(reach * h[c as usize]))
+            },
+            f64::max,
+        );
+        let node_grown = &self.node_grown;
+        let leaf_nodes = &self.leaf_nodes;
+        leaf_nodes
+            .par_iter()
+            .map(|&n| {
+                let leaf = &tree.nodes[n as usize];
+                reaches_leaf(tree, |id, node| {
+                    let g = node_grown[id];
+                    box_gap2(space, leaf, node) >= g * g
+                })
+            })
+            .collect_into_vec(&mut self.stale);
+        for (low, &h) in self.h_low.iter_mut().zip(h) {
+            *low = if h > GROWTH * *low { h } else { low.min(h) };
+        }
     }
 
     /// Per leaf in tree order, for `Lists::build_stale`.
@@ -186,11 +214,126 @@ impl<const D: usize> Reuse<D> {
     }
 }
 
+/// Fills `out` with a value per node of `tree`: `leaf(node)` at the leaves (in parallel),
+/// and above them `merge` of the two children's, which come after their parent in the
+/// node array, so that a reverse sweep sees them first.
+fn per_node<const D: usize, T: Copy + Default + Send + Sync>(
+    tree: &Tree<D>,
+    out: &mut Vec<T>,
+    leaf: impl Fn(&Node<D>) -> T + Sync,
+    merge: impl Fn(T, T) -> T,
+) {
+    out.resize(tree.nodes.len(), T::default());
+    tree.nodes
+        .par_iter()
+        .zip(out.par_iter_mut())
+        .filter(|(node, _)| node.left == 0)
+        .for_each(|(node, value)| *value = leaf(node));
+    for (n, node) in tree.nodes.iter().enumerate().rev() {
+        if node.left != 0 {
+            out[n] = merge(out[node.left as usize], out[node.right as usize]);
+        }
+    }
+}
+
+/// Whether a walk from the root that does not open the nodes with `skip(index, node)`
+/// reaches a leaf.
+fn reaches_leaf<const D: usize>(tree: &Tree<D>, skip: impl Fn(usize, &Node<D>) -> bool) -> bool {
+    let mut stack = [0u32; 64];
+    let mut top = 1;
+    while top > 0 {
+        top -= 1;
+        let id = stack[top] as usize;
+        let node = &tree.nodes[id];
+        if skip(id, node) {
+            continue;
+        }
+        if node.left == 0 {
+            return true;
+        }
+        stack[top] = node.right;
+        stack[top + 1] = node.left;
+        top += 2;
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::tests::random_set;
     use super::super::{brute_force, Lists};
     use super::*;
+
+    /// The first particle that particle i's list lacks of those it must hold: every b
+    /// within support max(h_a, h_b) at `h` (the force pass's pairs), and every b within
+    /// `radius` (the density pass's candidates).
+    fn lacks(
+        lists: &Lists<3>,
+        space: &Space<3>,
+        x: &[[f64; 3]],
+        h: &[f64],
+        support: f64,
+        i: usize,
+        radius: f64,
+    ) -> Option<u32> {
+        let list = lists.of(i);
+        let mut want = brute_force(space, &x[i], support * h[i], support, x, h);
+        want.extend(brute_force(space, &x[i], radius, 0.0, x, h));
+        want.into_iter()
+            .find(|&j| j as usize != i && !list.contains(&j))
+    }
+
+    /// An epoch's first density pass grows the h of a slab at one end by 10-25 % (past
+    /// GROWTH) and shrinks the others' by up to 3 %: `regrow` has only the leaves near
+    /// the slab rebuilt, after which every list holds each pair of the force pass; and the grown h
+    /// count as the lists' h, so that at the next step, the particles having moved by
+    /// 0.005 h at most, every leaf keeps its lists, which still hold every pair.
+    #[test]
+    fn regrow_rebuilds_only_the_leaves_a_grown_h_reaches() {
+        // Particles enough that the grown h's reach is a small part of the box.
+        let (n, support) = (12000, 2.0);
+        let reach = 1.1 * support;
+        let (mut x, _, mut tree, space) = random_set::<3>(n, 29, [false, true, true], 0.0003);
+        let mut rng = crate::scenes::lattice::Lcg(31);
+        let h0: Vec<f64> = (0..n).map(|_| 0.045 + 0.02 * rng.next_f64()).collect();
+        tree.refit_h(&h0);
+        let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
+        reuse.start(&tree, &x, &h0, reach);
+        lists.build_stale(Search::new(&tree, &space, &x, &h0), reach, reuse.stale());
+        let in_slab = |xi: &[f64; 3]| xi[0] < 0.04;
+        let h: Vec<f64> = x
+            .iter()
+            .zip(&h0)
+            .map(|(xi, &hi)| match in_slab(xi) {
+                true => hi * (1.1 + 0.15 * rng.next_f64()),
+                false => hi * (0.97 + 0.03 * rng.next_f64()),
+            })
+            .collect();
+        tree.refit_h(&h);
+        reuse.regrow(&tree, &space, &h, reach);
+        let rebuilt = reuse.stale().iter().filter(|&&s| s).count();
+        let leaves = reuse.stale().len();
+        assert!(
+            rebuilt > 0 && 2 * rebuilt < leaves,
+            "{rebuilt} of {leaves} rebuilt"
+        );
+        lists.build_stale(Search::new(&tree, &space, &x, &h), reach, reuse.stale());
+        for i in 0..n {
+            let missing = lacks(&lists, &space, &x, &h, support, i, 0.0);
+            assert!(missing.is_none(), "after regrow, {i} lacks {missing:?}");
+        }
+        for (xi, &hi) in x.iter_mut().zip(&h) {
+            xi[1] += 0.005 * hi * (2.0 * rng.next_f64() - 1.0);
+        }
+        assert!(tree.refit(&space, &x, &h));
+        reuse.plan(Search::new(&tree, &space, &x, &h), reach, support);
+        let rebuilt = reuse.stale().iter().filter(|&&s| s).count();
+        assert_eq!(rebuilt, 0, "leaves rebuilt the step after regrow");
+        for i in 0..n {
+            let missing = lacks(&lists, &space, &x, &h, support, i, reuse.radius(i));
+            assert!(missing.is_none(), "the step after, {i} lacks {missing:?}");
+        }
+    }
 
     /// Over steps in which one end of the box advances on the rest (each particle there by
     /// 0.01-0.1 h a step, so that lists are kept while pairs close in; h changing by up to
@@ -234,12 +377,7 @@ mod tests {
                 })
                 .collect();
             for i in 0..n {
-                let list = lists.of(i);
-                let mut want = brute_force(&space, &x[i], support * grown[i], support, &x, &grown);
-                want.extend(brute_force(&space, &x[i], reuse.radius(i), 0.0, &x, &h));
-                let missing = want
-                    .iter()
-                    .find(|&&j| j as usize != i && !list.contains(&j));
+                let missing = lacks(&lists, &space, &x, &grown, support, i, reuse.radius(i));
                 assert!(
                     missing.is_none(),
                     "step {step}, particle {i} lacks {missing:?}"
