@@ -119,25 +119,34 @@ impl<const D: usize> Near<D> {
         simd::wide(
             #[inline(always)]
             || {
-                self.dx.clear();
-                self.r2.clear();
-                self.r.clear();
-                self.m.clear();
-                // Filled column by column: each extends from a slice of known length, so
-                // it reserves once instead of checking capacity per element.
-                let xi = &x[i];
-                let xj = |&j: &u32| &x[j as usize];
-                if space.inside_by(xi, radius) {
-                    self.dx
-                        .extend(candidates.iter().map(|j| vec::sub(xi, xj(j))));
-                } else {
-                    self.dx
-                        .extend(candidates.iter().map(|j| space.separation(xi, xj(j))));
-                }
-                self.r2.extend(self.dx.iter().map(vec::norm2));
-                self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
-                self.m.extend(candidates.iter().map(|&j| m[j as usize]));
+                // Loops over columns resized in place rather than `extend`s, whose
+                // out-of-line `spec_extend` would be compiled for the baseline CPU, not
+                // here: the separations' rounding would be a library call there, and no
+                // loop of the fill would use AVX2. Every element is overwritten.
                 let n = candidates.len();
+                self.dx.resize(n, [0.0; D]);
+                for column in [&mut self.r2, &mut self.r, &mut self.m] {
+                    column.resize(n, 0.0);
+                }
+                let xi = &x[i];
+                let pairs = self.dx.iter_mut().zip(candidates);
+                if space.inside_by(xi, radius) {
+                    for (dx, &j) in pairs {
+                        *dx = vec::sub(xi, &x[j as usize]);
+                    }
+                } else {
+                    for (dx, &j) in pairs {
+                        *dx = space.separation_rounded(xi, &x[j as usize]);
+                    }
+                }
+                let lengths = self.r2.iter_mut().zip(self.r.iter_mut());
+                for ((r2, r), dx) in lengths.zip(&self.dx) {
+                    *r2 = vec::norm2(dx);
+                    *r = r2.sqrt();
+                }
+                for (mj, &j) in self.m.iter_mut().zip(candidates) {
+                    *mj = m[j as usize];
+                }
                 for scratch in [&mut self.w, &mut self.dw_dh, &mut self.m_dw_dr_r] {
                     scratch.resize(n, 0.0);
                 }

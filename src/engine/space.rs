@@ -12,6 +12,10 @@ pub struct Space<const D: usize> {
     /// minimum image needs no test of the flag.
     period: [f64; D],
     half_period: [f64; D],
+    /// The period where periodic and 0 elsewhere, and its inverse (0 elsewhere too), for
+    /// `separation_rounded`.
+    period_or_zero: [f64; D],
+    inv_period: [f64; D],
 }
 
 impl<const D: usize> Space<D> {
@@ -23,6 +27,8 @@ impl<const D: usize> Space<D> {
             periodic,
             period,
             half_period: period.map(|p| 0.5 * p),
+            period_or_zero: std::array::from_fn(|k| if periodic[k] { size[k] } else { 0.0 }),
+            inv_period: std::array::from_fn(|k| if periodic[k] { 1.0 / size[k] } else { 0.0 }),
         }
     }
 
@@ -40,6 +46,20 @@ impl<const D: usize> Space<D> {
     #[inline(always)]
     pub fn separation(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
         std::array::from_fn(|k| self.wrap_delta(k, a[k] - b[k]))
+    }
+
+    /// `separation` as d - L rint(d / L) along each direction (L and 1/L being 0 where it
+    /// is not periodic): no comparisons, so that a loop over candidates has no branch to
+    /// mispredict. The same bits as `separation` wherever |d| is not within rounding of
+    /// L/2, which is far beyond any pair's support: both give d for |d| < L/2 (rint gives
+    /// +-0, and d - (+-0) is d) and d -+ L beyond. For code compiled for AVX2 (inside
+    /// `simd::wide`), where rint is one instruction; without SSE4.1 it is a library call.
+    #[inline(always)]
+    pub fn separation_rounded(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+        std::array::from_fn(|k| {
+            let d = a[k] - b[k];
+            d - self.period_or_zero[k] * (d * self.inv_period[k]).round_ties_even()
+        })
     }
 
     /// Whether `x` lies at least `radius` from every periodic face. Then the plain
@@ -92,5 +112,42 @@ impl<const D: usize> Space<D> {
             .filter(|&k| self.periodic[k])
             .map(|k| self.size[k])
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenes::lattice::Lcg;
+
+    /// The rounded minimum image gives `separation`'s bits for random pairs of points in
+    /// a box periodic along x and z and not along y, across the faces and away from them
+    /// (leaving out the pairs within rounding of half a period apart, where either image
+    /// is the nearest).
+    #[test]
+    fn rounded_separation_matches_the_compared_one() {
+        let space = Space::new([-0.5, 0.0, 1.0], [1.0, 0.3, 0.7], [true, false, true]);
+        let mut rng = Lcg(5);
+        let mut point = || -> [f64; 3] {
+            std::array::from_fn(|k| space.lo[k] + space.size[k] * rng.next_f64())
+        };
+        let mut wrapped = 0;
+        for _ in 0..100_000 {
+            let (a, b) = (point(), point());
+            let (want, got) = (space.separation(&a, &b), space.separation_rounded(&a, &b));
+            for k in 0..3 {
+                let half = 0.5 * space.size[k];
+                if space.periodic[k] && ((a[k] - b[k]).abs() - half).abs() < 1e-12 {
+                    continue;
+                }
+                wrapped += usize::from(want[k] != a[k] - b[k]);
+                assert_eq!(
+                    got[k].to_bits(),
+                    want[k].to_bits(),
+                    "{a:?} - {b:?} along {k}"
+                );
+            }
+        }
+        assert!(wrapped > 10_000, "only {wrapped} pairs were wrapped");
     }
 }

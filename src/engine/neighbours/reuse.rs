@@ -285,9 +285,9 @@ mod tests {
 
     /// An epoch's first density pass grows the h of a slab at one end by 10-25 % (past
     /// GROWTH) and shrinks the others' by up to 3 %: `regrow` has only the leaves near
-    /// the slab rebuilt, after which every list holds each pair of the force pass; and the grown h
-    /// count as the lists' h, so that at the next step, the particles having moved by
-    /// 0.005 h at most, every leaf keeps its lists, which still hold every pair.
+    /// the slab rebuilt, after which every list holds each pair of the force pass; and
+    /// the grown h count as the lists' h, so that at the next step, the particles having
+    /// moved by 0.005 h at most, every leaf keeps its lists, which still hold every pair.
     #[test]
     fn regrow_rebuilds_only_the_leaves_a_grown_h_reaches() {
         // Particles enough that the grown h's reach is a small part of the box.
