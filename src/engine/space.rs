@@ -51,14 +51,15 @@ impl<const D: usize> Space<D> {
     /// `separation` as d - L rint(d / L) along each direction (L and 1/L being 0 where it
     /// is not periodic): no comparisons, so that a loop over candidates has no branch to
     /// mispredict. The same bits as `separation` wherever |d| is not within rounding of
-    /// L/2, which is far beyond any pair's support: both give d for |d| < L/2 (rint gives
-    /// +-0, and d - (+-0) is d) and d -+ L beyond. For code compiled for AVX2 (inside
+    /// L/2, which is far beyond any pair's support: both give d for |d| < L/2 (the shift
+    /// is +0, and d - (+0) is d, -0 included) and d -+ L beyond. For code compiled for AVX2 (inside
     /// `simd::wide`), where rint is one instruction; without SSE4.1 it is a library call.
     #[inline(always)]
     pub fn separation_rounded(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
         std::array::from_fn(|k| {
             let d = a[k] - b[k];
-            d - self.period_or_zero[k] * (d * self.inv_period[k]).round_ties_even()
+            // + 0.0 turns a shift of -0 into +0, so that d = -0 stays -0 as in `separation`.
+            d - (self.period_or_zero[k] * (d * self.inv_period[k]).round_ties_even() + 0.0)
         })
     }
 
@@ -132,8 +133,12 @@ mod tests {
             std::array::from_fn(|k| space.lo[k] + space.size[k] * rng.next_f64())
         };
         let mut wrapped = 0;
-        for _ in 0..100_000 {
-            let (a, b) = (point(), point());
+        for n in 0..100_000 {
+            let (mut a, mut b) = (point(), point());
+            if n % 1000 == 0 {
+                // Signed zeros, which a plain difference keeps as -0 along y.
+                (a[1], b[1]) = (-0.0, 0.0);
+            }
             let (want, got) = (space.separation(&a, &b), space.separation_rounded(&a, &b));
             for k in 0..3 {
                 let half = 0.5 * space.size[k];

@@ -6,8 +6,9 @@
 //! Why a kept list still holds every pair. Lists built at step n hold every b with
 //! r_ab(n) < reach max(h_a(n), h_b(n)) (`Lists`). Take the last time every list was
 //! built (a tree build, or a pass whose h grew past `GROWTH`) as the epoch, and for each
-//! particle c the largest distance u_c it has been from its place then, and its smallest
-//! h since, h_low,c; both bound what happened between n and now (m):
+//! particle c the largest distance u_c it has been from its place then, and h_low,c, a
+//! lower bound on the h with which every list counts c (its smallest h since, but where
+//! `regrow` rebuilt every list near it); both bound what happened between n and now (m):
 //! |x_c(m) - x_c(n)| <= 2 u_c, and h_c(n) >= h_low,c. An unlisted b then has
 //!
 //!   r_ab(m) >= r_ab(n) - 2 u_a - 2 u_b >= reach h_low,c - 2 u_a - 2 u_b  (c = a or b).
@@ -47,7 +48,8 @@ pub struct Reuse<const D: usize> {
     moved: Vec<f64>,
     /// h_low,c: the smallest h since, taken at each `plan`. That sees every h a list was
     /// built with: the h of the plan's own step, and the h of a density pass after it,
-    /// which is the next plan's.
+    /// which is the next plan's. `regrow` raises a grown particle's to its new h, having
+    /// every list that could count it otherwise rebuilt.
     h_low: Vec<f64>,
     /// Per node: the largest u and the smallest slack below it.
     node_bounds: Vec<(f64, f64)>,
@@ -172,6 +174,11 @@ impl<const D: usize> Reuse<D> {
     /// from the initial conditions' h: this rebuilds the leaves around them rather than
     /// every list.
     pub fn regrow(&mut self, tree: &Tree<D>, space: &Space<D>, h: &[f64], reach: f64) {
+        // One pass over u, at most once an epoch: the argument needs u = 0.
+        assert!(
+            self.moved.iter().all(|&u| u == 0.0),
+            "regrow after particles moved"
+        );
         let h_low = &self.h_low;
         let grown = |c: usize| h[c] > GROWTH * h_low[c];
         per_node(
@@ -284,7 +291,7 @@ mod tests {
     }
 
     /// An epoch's first density pass grows the h of a slab at one end by 10-25 % (past
-    /// GROWTH) and shrinks the others' by up to 3 %: `regrow` has only the leaves near
+    /// GROWTH) and changes the others' by -3 to +2 %: `regrow` has only the leaves near
     /// the slab rebuilt, after which every list holds each pair of the force pass; and
     /// the grown h count as the lists' h, so that at the next step, the particles having
     /// moved by 0.005 h at most, every leaf keeps its lists, which still hold every pair.
@@ -300,13 +307,24 @@ mod tests {
         let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
         reuse.start(&tree, &x, &h0, reach);
         lists.build_stale(Search::new(&tree, &space, &x, &h0), reach, reuse.stale());
-        let in_slab = |xi: &[f64; 3]| xi[0] < 0.04;
+        // A slab at the end that is not periodic, and a small clump at a periodic face,
+        // which the leaves across that face must see through its image.
+        let in_slab = |xi: &[f64; 3]| {
+            let clump = xi[1] < 0.03 && (xi[0] - 0.7).abs() < 0.06 && (xi[2] - 0.5).abs() < 0.06;
+            xi[0] < 0.04 || clump
+        };
+        assert!(
+            x.iter()
+                .filter(|xi| xi[1] < 0.03 && in_slab(xi) && xi[0] > 0.5)
+                .count()
+                > 0
+        );
         let h: Vec<f64> = x
             .iter()
             .zip(&h0)
             .map(|(xi, &hi)| match in_slab(xi) {
                 true => hi * (1.1 + 0.15 * rng.next_f64()),
-                false => hi * (0.97 + 0.03 * rng.next_f64()),
+                false => hi * (0.97 + 0.05 * rng.next_f64()),
             })
             .collect();
         tree.refit_h(&h);
@@ -323,6 +341,8 @@ mod tests {
             assert!(missing.is_none(), "after regrow, {i} lacks {missing:?}");
         }
         for (xi, &hi) in x.iter_mut().zip(&h) {
+            // Not wrapped: a leaf across the face would span the period, and the engine
+            // would build a new tree (and epoch) instead of refitting this one.
             xi[1] += 0.005 * hi * (2.0 * rng.next_f64() - 1.0);
         }
         assert!(tree.refit(&space, &x, &h));
