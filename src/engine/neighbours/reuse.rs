@@ -271,6 +271,38 @@ mod tests {
     use super::super::{brute_force, Lists};
     use super::*;
 
+    /// A random set of particles (`random_set`, periodic along y and z) at the start of
+    /// an epoch, every list built, and the generator that drew their h.
+    struct Started {
+        x: Vec<[f64; 3]>,
+        h: Vec<f64>,
+        tree: Tree<3>,
+        space: Space<3>,
+        reuse: Reuse<3>,
+        lists: Lists<3>,
+        rng: crate::scenes::lattice::Lcg,
+    }
+
+    /// `n` particles from `seeds` (positions, then h), h uniform in `h_lo + [0, h_span)`.
+    fn started(n: usize, seeds: (u64, u64), (h_lo, h_span): (f64, f64), reach: f64) -> Started {
+        let (x, _, mut tree, space) = random_set::<3>(n, seeds.0, [false, true, true], 0.0003);
+        let mut rng = crate::scenes::lattice::Lcg(seeds.1);
+        let h: Vec<f64> = (0..n).map(|_| h_lo + h_span * rng.next_f64()).collect();
+        tree.refit_h(&h);
+        let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
+        reuse.start(&tree, &x, &h, reach);
+        lists.build_stale(Search::new(&tree, &space, &x, &h), reach, reuse.stale());
+        Started {
+            x,
+            h,
+            tree,
+            space,
+            reuse,
+            lists,
+            rng,
+        }
+    }
+
     /// The first particle that particle i's list lacks of those it must hold: every b
     /// within support max(h_a, h_b) at `h` (the force pass's pairs), and every b within
     /// `radius` (the density pass's candidates).
@@ -300,13 +332,15 @@ mod tests {
         // Particles enough that the grown h's reach is a small part of the box.
         let (n, support) = (12000, 2.0);
         let reach = 1.1 * support;
-        let (mut x, _, mut tree, space) = random_set::<3>(n, 29, [false, true, true], 0.0003);
-        let mut rng = crate::scenes::lattice::Lcg(31);
-        let h0: Vec<f64> = (0..n).map(|_| 0.045 + 0.02 * rng.next_f64()).collect();
-        tree.refit_h(&h0);
-        let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
-        reuse.start(&tree, &x, &h0, reach);
-        lists.build_stale(Search::new(&tree, &space, &x, &h0), reach, reuse.stale());
+        let Started {
+            mut x,
+            h: h0,
+            mut tree,
+            space,
+            mut reuse,
+            mut lists,
+            mut rng,
+        } = started(n, (29, 31), (0.045, 0.02), reach);
         // A slab at the end that is not periodic, and a small clump at a periodic face,
         // which the leaves across that face must see through its image.
         let in_slab = |xi: &[f64; 3]| {
@@ -364,14 +398,16 @@ mod tests {
     fn kept_lists_hold_every_pair_within_reach() {
         let (n, support) = (3000, 2.0);
         let reach = 1.1 * support;
-        let (mut x, _, mut tree, space) = random_set::<3>(n, 17, [false, true, true], 0.0003);
-        let mut rng = crate::scenes::lattice::Lcg(23);
         // About 1.2 mean spacings, as hfact gives.
-        let mut h: Vec<f64> = (0..n).map(|_| 0.07 + 0.03 * rng.next_f64()).collect();
-        tree.refit_h(&h);
-        let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
-        reuse.start(&tree, &x, &h, reach);
-        lists.build_stale(Search::new(&tree, &space, &x, &h), reach, reuse.stale());
+        let Started {
+            mut x,
+            mut h,
+            mut tree,
+            space,
+            mut reuse,
+            mut lists,
+            mut rng,
+        } = started(n, (17, 23), (0.07, 0.03), reach);
         let moving: Vec<bool> = x.iter().map(|xi| xi[0] < 0.2).collect();
         let (mut kept, mut rebuilt) = (0, 0);
         for step in 0..12 {
