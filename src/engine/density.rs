@@ -122,12 +122,21 @@ impl<const D: usize> Near<D> {
                 // Loops over columns resized in place rather than `extend`s, whose
                 // out-of-line `spec_extend` would be compiled for the baseline CPU, not
                 // here: the separations' rounding would be a library call there, and no
-                // loop of the fill would use AVX2. Every element is overwritten.
+                // loop of the fill would use AVX2. Every element of dx, r2, r and m is
+                // overwritten below, and the pair terms' scratch by each evaluation.
                 let n = candidates.len();
                 self.dx.resize(n, [0.0; D]);
-                for column in [&mut self.r2, &mut self.r, &mut self.m] {
+                for column in [
+                    &mut self.r2,
+                    &mut self.r,
+                    &mut self.m,
+                    &mut self.w,
+                    &mut self.dw_dh,
+                    &mut self.m_dw_dr_r,
+                ] {
                     column.resize(n, 0.0);
                 }
+                self.inside.resize(n, 0);
                 let xi = &x[i];
                 let pairs = self.dx.iter_mut().zip(candidates);
                 if space.inside_by(xi, radius) {
@@ -147,10 +156,6 @@ impl<const D: usize> Near<D> {
                 for (mj, &j) in self.m.iter_mut().zip(candidates) {
                     *mj = m[j as usize];
                 }
-                for scratch in [&mut self.w, &mut self.dw_dh, &mut self.m_dw_dr_r] {
-                    scratch.resize(n, 0.0);
-                }
-                self.inside.resize(n, 0);
             },
         )
     }

@@ -52,8 +52,9 @@ impl<const D: usize> Space<D> {
     /// is not periodic): no comparisons, so that a loop over candidates has no branch to
     /// mispredict. The same bits as `separation` wherever |d| is not within rounding of
     /// L/2, which is far beyond any pair's support: both give d for |d| < L/2 (the shift
-    /// is +0, and d - (+0) is d, -0 included) and d -+ L beyond. For code compiled for AVX2 (inside
-    /// `simd::wide`), where rint is one instruction; without SSE4.1 it is a library call.
+    /// is +0, and d - (+0) is d, -0 included) and d -+ L beyond. For code compiled for
+    /// AVX2 (inside `simd::wide`), where rint is one instruction; without SSE4.1 it is a
+    /// library call.
     #[inline(always)]
     pub fn separation_rounded(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
         std::array::from_fn(|k| {
