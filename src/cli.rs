@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
 
-use crate::driver::{self, Outcome, Start};
+use crate::driver::{self, Budget, Outcome, Start};
 use crate::spec::{self, Limits};
 
 #[derive(Debug, Parser)]
@@ -33,9 +33,17 @@ pub enum Command {
         /// Threads of each worker's rayon pool (default: all cores / workers).
         #[arg(long)]
         threads: Option<usize>,
-        /// Largest run accepted, in particles.
-        #[arg(long, default_value_t = Limits::default().max_particles)]
-        max_particles: u64,
+        #[command(flatten)]
+        limits: ServeLimits,
+        /// Serve a non-loopback --addr although the store holds no token (anyone who
+        /// reaches the port can then run, read and delete every job).
+        #[arg(long)]
+        insecure_open: bool,
+    },
+    /// Bearer tokens of a server's store: once one exists, every /v1 route needs one.
+    Token {
+        #[command(subcommand)]
+        command: TokenCommand,
     },
     /// Run one specification here, without the server.
     Run {
@@ -87,6 +95,226 @@ pub enum Command {
     },
 }
 
+/// What `serve` admits and what each job and token may spend.
+#[derive(Debug, clap::Args)]
+pub struct ServeLimits {
+    /// Largest run accepted, in particles.
+    #[arg(long, default_value_t = Limits::default().max_particles)]
+    max_particles: u64,
+    /// Snapshots one job may write (t_end / snapshot_interval beyond it is refused).
+    #[arg(long, default_value_t = Limits::default().max_snapshots)]
+    max_snapshots: u64,
+    /// Work one job may do, in particle-steps (particles advanced, summed over steps);
+    /// a job that passes it fails with code budget_exceeded, keeping its snapshots.
+    #[arg(long, default_value_t = 100_000_000_000)]
+    max_particle_steps: u64,
+    /// Wall time one job may take (e.g. 3600s, 90m, 24h, 7d).
+    #[arg(long, default_value = "24h", value_parser = parse_duration)]
+    max_wall: std::time::Duration,
+    /// Bytes of snapshots one job may write (e.g. 500M, 10G).
+    #[arg(long, default_value = "10G", value_parser = parse_bytes)]
+    max_job_bytes: u64,
+    /// Jobs queued at once, all callers together; beyond it, 429.
+    #[arg(long, default_value_t = 1_000)]
+    max_queued: u32,
+    /// Jobs one token may have queued; beyond it, 429.
+    #[arg(long, default_value_t = 100)]
+    quota_queued: u32,
+    /// Jobs of one token that run at once; its others wait in the queue.
+    #[arg(long, default_value_t = 4)]
+    quota_running: u32,
+    /// Bytes of snapshots one token's jobs may hold; beyond it, new jobs get 429.
+    #[arg(long, default_value = "50G", value_parser = parse_bytes)]
+    quota_bytes: u64,
+    /// Finished jobs older than this are deleted, rows and files ("never" keeps them).
+    #[arg(long, default_value = "30d", value_parser = parse_retention)]
+    retention: Retention,
+}
+
+/// `--retention`: a duration, or never.
+#[derive(Debug, Clone, Copy)]
+pub struct Retention(Option<std::time::Duration>);
+
+impl ServeLimits {
+    fn service(&self) -> crate::api::ServiceLimits {
+        crate::api::ServiceLimits {
+            spec: Limits {
+                max_particles: self.max_particles,
+                max_snapshots: self.max_snapshots,
+            },
+            budget: Budget {
+                max_particle_steps: self.max_particle_steps,
+                max_wall_s: self.max_wall.as_secs_f64(),
+                max_bytes: self.max_job_bytes,
+            },
+            quota: crate::api::Quota {
+                jobs_queued: self.quota_queued,
+                jobs_running: self.quota_running,
+                bytes: self.quota_bytes,
+            },
+            max_queued: self.max_queued,
+            retention: self.retention.0,
+        }
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TokenCommand {
+    /// Makes a token and prints it, once: the store keeps only its hash.
+    Create {
+        #[arg(long, default_value = "./spmhd-data")]
+        data: PathBuf,
+        /// What the token is known by: its jobs' owner, and what `revoke` takes.
+        #[arg(long)]
+        name: String,
+        /// Sees and manages every token's jobs.
+        #[arg(long)]
+        admin: bool,
+    },
+    /// The tokens' names, roles and creation times (never the tokens).
+    List {
+        #[arg(long, default_value = "./spmhd-data")]
+        data: PathBuf,
+    },
+    /// Revokes a token at once; its jobs stay, owned by its name.
+    Revoke {
+        name: String,
+        #[arg(long, default_value = "./spmhd-data")]
+        data: PathBuf,
+    },
+}
+
+/// Longest duration a flag takes: a century, so that milliseconds fit every clock.
+const DURATION_MAX_S: u64 = 100 * 365 * 86_400;
+
+/// `3600`, `3600s`, `90m`, `24h`, `7d`.
+fn parse_duration(text: &str) -> Result<std::time::Duration, String> {
+    let text = text.trim();
+    let (digits, unit) = text.split_at(
+        text.find(|c: char| !c.is_ascii_digit())
+            .unwrap_or(text.len()),
+    );
+    let n: u64 = digits
+        .parse()
+        .map_err(|_| format!("'{text}' is not a duration such as 90m, 24h or 7d"))?;
+    let scale = match unit {
+        "" | "s" => 1,
+        "m" => 60,
+        "h" => 3600,
+        "d" => 86_400,
+        _ => {
+            return Err(format!(
+                "unknown unit '{unit}' in '{text}': use s, m, h or d"
+            ))
+        }
+    };
+    n.checked_mul(scale)
+        .filter(|&s| s <= DURATION_MAX_S)
+        .map(std::time::Duration::from_secs)
+        .ok_or_else(|| format!("'{text}' is longer than a century"))
+}
+
+fn parse_retention(text: &str) -> Result<Retention, String> {
+    if text.trim() == "never" {
+        return Ok(Retention(None));
+    }
+    parse_duration(text).map(|d| Retention(Some(d)))
+}
+
+/// `1048576`, `500K`, `500M`, `10G`, `1T` (powers of 1024; a trailing `B`/`iB` allowed).
+fn parse_bytes(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let t = t
+        .strip_suffix("iB")
+        .or_else(|| t.strip_suffix('B'))
+        .unwrap_or(t);
+    let (digits, unit) = t.split_at(t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len()));
+    let n: u64 = digits
+        .parse()
+        .map_err(|_| format!("'{text}' is not a size such as 500M or 10G"))?;
+    let shift = match unit {
+        "" => 0,
+        "K" | "k" => 10,
+        "M" => 20,
+        "G" => 30,
+        "T" => 40,
+        _ => {
+            return Err(format!(
+                "unknown unit '{unit}' in '{text}': use K, M, G or T"
+            ))
+        }
+    };
+    n.checked_mul(1 << shift)
+        .ok_or_else(|| format!("'{text}' does not fit in 64 bits"))
+}
+
+/// A token's name: what jobs record as their owner.
+fn check_token_name(name: &str) -> anyhow::Result<()> {
+    let ok = (1..=64).contains(&name.len())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if !ok {
+        bail!("a token name is 1 to 64 letters, digits, '-', '_' or '.', not '{name}'");
+    }
+    Ok(())
+}
+
+fn token(command: TokenCommand) -> anyhow::Result<()> {
+    let data = match &command {
+        TokenCommand::Create { data, .. }
+        | TokenCommand::List { data }
+        | TokenCommand::Revoke { data, .. } => data.clone(),
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async move {
+        std::fs::create_dir_all(&data).with_context(|| format!("creating {}", data.display()))?;
+        let db = data.join("spmhd.sqlite");
+        let store = crate::store::Store::open(&db)
+            .await
+            .with_context(|| format!("opening {}", db.display()))?;
+        let result = token_command(&store, command).await;
+        store.close().await;
+        result
+    })
+}
+
+async fn token_command(store: &crate::store::Store, command: TokenCommand) -> anyhow::Result<()> {
+    match command {
+        TokenCommand::Create { name, admin, .. } => {
+            check_token_name(&name)?;
+            let Some(token) = store.create_token(&name, admin).await? else {
+                bail!("a token named '{name}' exists; revoke it first or choose another name");
+            };
+            // The only copy: the store keeps its hash.
+            println!("{}", token.secret);
+        }
+        TokenCommand::List { .. } => {
+            let tokens = store.list_tokens().await?;
+            let rows: Vec<serde_json::Value> = tokens
+                .iter()
+                .map(|t| {
+                    serde_json::json!({
+                        "name": t.name,
+                        "admin": t.admin,
+                        "created_at": crate::api::jobs::rfc3339(t.created_at),
+                    })
+                })
+                .collect();
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        }
+        TokenCommand::Revoke { name, .. } => {
+            if !store.revoke_token(&name).await? {
+                bail!("no token named '{name}'");
+            }
+            println!("revoked '{name}'");
+        }
+    }
+    Ok(())
+}
+
 /// Runs the parsed command line.
 pub fn main(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
@@ -95,7 +323,8 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
             data,
             workers,
             threads,
-            max_particles,
+            limits,
+            insecure_open,
         } => {
             let workers = workers.max(1);
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -105,9 +334,11 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 data,
                 workers,
                 threads,
-                max_particles,
+                limits: limits.service(),
+                insecure_open,
             })
         }
+        Command::Token { command } => token(command),
         Command::Run {
             spec,
             scene,
@@ -208,5 +439,40 @@ fn run(
             Ok(())
         }
         Outcome::Stopped { step, t } => bail!("stopped at step {step}, t = {t}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_and_sizes_parse_with_units_and_refuse_overflow() {
+        assert_eq!(
+            parse_duration("90m"),
+            Ok(std::time::Duration::from_secs(5400))
+        );
+        assert_eq!(
+            parse_duration("7d"),
+            Ok(std::time::Duration::from_secs(604_800))
+        );
+        assert_eq!(parse_duration("12"), Ok(std::time::Duration::from_secs(12)));
+        assert!(parse_duration("1y").is_err());
+        assert!(parse_duration("-5s").is_err());
+        assert!(parse_duration("99999999999999999d").is_err());
+        assert!(matches!(parse_retention("never"), Ok(Retention(None))));
+        assert_eq!(parse_bytes("10G"), Ok(10 << 30));
+        assert_eq!(parse_bytes("500MiB"), Ok(500 << 20));
+        assert_eq!(parse_bytes("4096"), Ok(4096));
+        assert!(parse_bytes("20000000000T").is_err());
+        assert!(parse_bytes("5X").is_err());
+    }
+
+    #[test]
+    fn token_names_are_short_and_plain() {
+        assert!(check_token_name("alice-01_x.y").is_ok());
+        for bad in ["", "a b", "x/y", &"n".repeat(65)] {
+            assert!(check_token_name(bad).is_err(), "{bad}");
+        }
     }
 }

@@ -16,9 +16,8 @@ use std::time::Duration;
 use anyhow::Context;
 use tokio_util::sync::CancellationToken;
 
-use crate::api::{self, AppState};
-use crate::spec::Limits;
-use crate::store::Store;
+use crate::api::{self, AppState, ServiceLimits};
+use crate::store::{Orphans, Store};
 use crate::worker::{DriverRunner, EventHub, JobRunner, WorkerConfig, WorkerHandle};
 
 /// What `spmhd serve` is given on the command line.
@@ -28,8 +27,15 @@ pub struct ServeOptions {
     pub data: PathBuf,
     pub workers: usize,
     pub threads: usize,
-    pub max_particles: u64,
+    pub limits: ServiceLimits,
+    /// Serve a non-loopback address even though the store holds no token.
+    pub insecure_open: bool,
 }
+
+/// How often the retention sweeper looks for finished jobs to delete: a quarter of the
+/// retention, within these bounds; and how many it deletes at a time.
+const SWEEP_EVERY: (Duration, Duration) = (Duration::from_secs(1), Duration::from_secs(60));
+const SWEEP_BATCH: u32 = 100;
 
 /// How long running jobs get to stop at a shutdown before the process exits anyway
 /// (they are then requeued at the next start).
@@ -73,18 +79,34 @@ pub async fn serve_with(
     let store = Store::open(&db)
         .await
         .with_context(|| format!("opening {}", db.display()))?;
-    // Single host: whatever is `running` belonged to a previous instance of this server.
-    let requeued = store.requeue_all_running().await?;
-    if requeued > 0 {
-        tracing::info!(requeued, "requeued jobs of a previous instance to resume");
+    if !opts.addr.ip().is_loopback() && !opts.insecure_open && !store.has_tokens().await? {
+        anyhow::bail!(
+            "refusing to serve {} without tokens: anyone who reaches it could run, read and \
+             delete every job. Create one (spmhd token create --data {} --name NAME), or \
+             pass --insecure-open",
+            opts.addr,
+            opts.data.display()
+        );
+    }
+    // Single host: whatever is `running` belonged to a previous instance of this server,
+    // which died with it; a job that did so twice is failed instead of requeued.
+    let recovered = store.recover_running(Orphans::All).await?;
+    if recovered.requeued + recovered.failed > 0 {
+        tracing::warn!(
+            recovered.requeued,
+            recovered.failed,
+            "took back the jobs of a previous instance"
+        );
     }
 
-    let config = WorkerConfig::new(jobs_dir, opts.workers, opts.threads);
+    let mut config = WorkerConfig::new(jobs_dir, opts.workers, opts.threads);
+    config.budget = opts.limits.budget;
+    config.max_running_per_owner = opts.limits.quota.jobs_running;
     let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
-    let limits = Limits {
-        max_particles: opts.max_particles,
-    };
-    let app = api::router(AppState::new(worker.clone(), limits));
+    let app = api::router(AppState::with_service(worker.clone(), opts.limits));
+    if let Some(retention) = opts.limits.retention {
+        tokio::spawn(sweep(worker.clone(), retention));
+    }
 
     let listener = tokio::net::TcpListener::bind(opts.addr)
         .await
@@ -123,6 +145,37 @@ pub async fn serve_with(
     store.close().await;
     tracing::info!("stopped");
     Ok(())
+}
+
+/// Deletes finished jobs (rows and folders) that ended more than `retention` ago.
+async fn sweep(worker: WorkerHandle, retention: Duration) {
+    let shutdown = worker.shutdown_token();
+    let every = (retention / 4).clamp(SWEEP_EVERY.0, SWEEP_EVERY.1);
+    let retention_ms = i64::try_from(retention.as_millis()).unwrap_or(i64::MAX);
+    loop {
+        let cutoff = crate::store::now_ms().saturating_sub(retention_ms);
+        let mut full_batch = false;
+        match worker.store().finished_before(cutoff, SWEEP_BATCH).await {
+            Ok(ids) => {
+                for id in &ids {
+                    if let Err(e) = worker.delete(id).await {
+                        tracing::error!(%id, error = %e, "deleting an expired job");
+                    }
+                }
+                if !ids.is_empty() {
+                    tracing::info!(deleted = ids.len(), "deleted jobs past their retention");
+                }
+                full_batch = ids.len() == SWEEP_BATCH as usize;
+            }
+            Err(e) => tracing::error!(error = %e, "looking for expired jobs"),
+        }
+        // A full batch may have left more behind: go on at once.
+        let pause = if full_batch { Duration::ZERO } else { every };
+        tokio::select! {
+            _ = tokio::time::sleep(pause) => {}
+            _ = shutdown.cancelled() => return,
+        }
+    }
 }
 
 /// Resolves on SIGINT or SIGTERM.

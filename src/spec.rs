@@ -62,9 +62,17 @@ pub enum Resistivity {
 #[serde(deny_unknown_fields)]
 pub struct RunSpec {
     pub scene: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "integral::option"
+    )]
     pub dim: Option<u8>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "integral::option"
+    )]
     pub resolution: Option<u32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_end: Option<f64>,
@@ -214,17 +222,44 @@ pub struct RunConfig {
 }
 
 /// Limits a deployment sets on what a run may ask for.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Limits {
     pub max_particles: u64,
+    /// Snapshots one run may write, the one at t = 0 and the one at `t_end` included.
+    pub max_snapshots: u64,
 }
 
 impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_particles: 4_000_000,
+            max_snapshots: 1_000,
         }
     }
+}
+
+/// Bounds on the factors that scale a run's step count or its work per step. A Courant
+/// or force factor near zero makes the step (and so the run) arbitrarily long; a huge
+/// viscosity, adiabatic index, smoothing-length factor or cleaning speed does the same
+/// through the signal speed or the neighbour count. The budgets of `driver::Budget` bound
+/// what remains; these refuse what no one means to run.
+pub mod bounds {
+    /// `courant` and `force_factor` at least this (a tenth of any value in use).
+    pub const FACTOR_MIN: f64 = 0.01;
+    /// `hfact` in this range: about 8 to 3,000 neighbours in 3D for M4.
+    pub const HFACT: (f64, f64) = (0.5, 3.0);
+    /// `viscosity.alpha_max`, `viscosity.beta`, `conductivity.alpha_u` at most this.
+    pub const DISSIPATION_MAX: f64 = 10.0;
+    /// `eos.gamma` at most this.
+    pub const GAMMA_MAX: f64 = 10.0;
+    /// `mhd.overcleaning` (c_h / v_fast) at most this.
+    pub const OVERCLEANING_MAX: f64 = 10.0;
+    /// `h_tolerance` at least this (the iteration works to about 1e-15 relative).
+    pub const H_TOLERANCE_MIN: f64 = 1e-12;
+    /// resolution^dim at most this, so that no scene's particle count can overflow
+    /// 64 bits before it is compared with `max_particles` (every scene's count is a
+    /// product of the resolution^dim-sized lattice and factors below 2^3).
+    pub const LATTICE_MAX: u128 = 1 << 60;
 }
 
 /// A rejected specification, naming the field (dotted path) at fault.
@@ -262,9 +297,11 @@ impl RunSpec {
         })
     }
 
-    /// Parses JSON text (a request body or SPEC.json).
+    /// Parses JSON text (a request body or SPEC.json). An object that names a key twice
+    /// is refused: JSON leaves its meaning open, and a reader that keeps the last value
+    /// could run something other than what a reviewer of the text saw.
     pub fn from_json(text: &str) -> Result<RunSpec, SpecError> {
-        let value: serde_json::Value = serde_json::from_str(text)
+        let value = unique_keys::parse(text)
             .map_err(|e| SpecError::new("invalid_json", "", format!("not valid JSON: {e}")))?;
         RunSpec::from_value(value)
     }
@@ -300,11 +337,12 @@ impl RunSpec {
         if resolution == 0 {
             return Err(SpecError::invalid("resolution", "must be positive"));
         }
+        check_lattice_size(resolution, dim, limits)?;
         let t_end = self.t_end.unwrap_or(d.t_end);
         positive("t_end", t_end)?;
         let kernel = self.kernel.unwrap_or(KernelKind::M4);
         let hfact = self.hfact.unwrap_or(default_hfact(kernel));
-        positive("hfact", hfact)?;
+        within("hfact", hfact, bounds::HFACT)?;
 
         let eos = resolve_eos(self.eos.as_ref(), d.eos)?;
         let viscosity = resolve_viscosity(self.viscosity.as_ref(), d.viscosity)?;
@@ -318,7 +356,11 @@ impl RunSpec {
                 (Eos::Isothermal { .. }, None) => None,
                 (Eos::Adiabatic { .. }, c) => {
                     let alpha_u = c.as_ref().and_then(|c| c.alpha_u).unwrap_or(d.alpha_u);
-                    non_negative("conductivity.alpha_u", alpha_u)?;
+                    within(
+                        "conductivity.alpha_u",
+                        alpha_u,
+                        (0.0, bounds::DISSIPATION_MAX),
+                    )?;
                     (alpha_u > 0.0).then_some(Conductivity { alpha_u })
                 }
             };
@@ -334,7 +376,7 @@ impl RunSpec {
             (true, m) => Some(resolve_mhd(m.as_ref())?),
         };
         let courant = self.courant.unwrap_or(0.3);
-        positive("courant", courant)?;
+        at_least("courant", courant, bounds::FACTOR_MIN)?;
         // The explicit damping of psi takes sigma c_h dt / h <= sigma C_cour of it per step;
         // beyond 2 that overshoots and grows instead of decaying.
         if let Some(m) = mhd.filter(|m| m.cleaning && m.cleaning_sigma * courant >= 2.0) {
@@ -348,13 +390,17 @@ impl RunSpec {
             ));
         }
         let force_factor = self.force_factor.unwrap_or(0.25);
-        positive("force_factor", force_factor)?;
+        at_least("force_factor", force_factor, bounds::FACTOR_MIN)?;
         let h_tolerance = self.h_tolerance.unwrap_or(1e-4);
-        if !(h_tolerance > 0.0 && h_tolerance < 0.1) {
-            return Err(SpecError::invalid("h_tolerance", "must lie in (0, 0.1)"));
+        if !(bounds::H_TOLERANCE_MIN..0.1).contains(&h_tolerance) {
+            return Err(SpecError::invalid(
+                "h_tolerance",
+                format!("must lie in [{:e}, 0.1)", bounds::H_TOLERANCE_MIN),
+            ));
         }
         let snapshot_interval = self.snapshot_interval.unwrap_or(d.snapshot_interval);
         positive("snapshot_interval", snapshot_interval)?;
+        check_snapshot_count(t_end, snapshot_interval, limits)?;
 
         let mut params: BTreeMap<String, f64> = scene
             .params()
@@ -460,6 +506,69 @@ fn unit() -> f64 {
     1.0
 }
 
+/// `value` in the closed range `[lo, hi]` (NaN is outside every range).
+fn within(field: &str, value: f64, (lo, hi): (f64, f64)) -> Result<(), SpecError> {
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(SpecError::invalid(
+            field,
+            format!("must lie in [{lo}, {hi}], got {value}"),
+        ))
+    }
+}
+
+/// `value` finite and at least `lo`.
+fn at_least(field: &str, value: f64, lo: f64) -> Result<(), SpecError> {
+    if value.is_finite() && value >= lo {
+        Ok(())
+    } else {
+        Err(SpecError::invalid(
+            field,
+            format!("must be a finite number >= {lo}, got {value}"),
+        ))
+    }
+}
+
+/// Refuses a resolution whose lattice could not be counted in 64 bits, or that alone
+/// exceeds the particle limit (every scene has at least `resolution` particles), before
+/// any scene multiplies it out.
+fn check_lattice_size(resolution: u32, dim: u8, limits: &Limits) -> Result<(), SpecError> {
+    let lattice = u128::from(resolution).pow(u32::from(dim));
+    if lattice > bounds::LATTICE_MAX || u64::from(resolution) > limits.max_particles {
+        return Err(SpecError::new(
+            "too_many_particles",
+            "resolution",
+            format!(
+                "resolution {resolution} in {dim}D is beyond the limit of {} particles",
+                limits.max_particles
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The snapshots a run writes: one at t = 0, one every interval, one at `t_end`.
+pub fn snapshot_count(t_end: f64, snapshot_interval: f64) -> f64 {
+    (t_end / snapshot_interval).ceil() + 1.0
+}
+
+fn check_snapshot_count(t_end: f64, interval: f64, limits: &Limits) -> Result<(), SpecError> {
+    let n = snapshot_count(t_end, interval);
+    // Compared as f64: the ratio of two user numbers may be anything up to infinity.
+    if n > limits.max_snapshots as f64 {
+        return Err(SpecError::invalid(
+            "snapshot_interval",
+            format!(
+                "t_end / snapshot_interval asks for {n:.0} snapshots, more than the limit \
+                 of {}",
+                limits.max_snapshots
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn non_negative(field: &str, value: f64) -> Result<(), SpecError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
@@ -491,10 +600,10 @@ fn resolve_eos(spec: Option<&EosSpec>, default: Eos) -> Result<Eos, SpecError> {
                 (None, Eos::Adiabatic { gamma }) => gamma,
                 (None, Eos::Isothermal { .. }) => 5.0 / 3.0,
             };
-            if !(gamma.is_finite() && gamma > 1.0) {
+            if !(gamma > 1.0 && gamma <= bounds::GAMMA_MAX) {
                 return Err(SpecError::invalid(
                     "eos.gamma",
-                    format!("must be > 1, got {gamma}"),
+                    format!("must lie in (1, {}], got {gamma}", bounds::GAMMA_MAX),
                 ));
             }
             Ok(Eos::Adiabatic { gamma })
@@ -528,9 +637,10 @@ fn resolve_viscosity(spec: Option<&ViscositySpec>, d: Viscosity) -> Result<Visco
         alpha_min: spec.alpha_min.unwrap_or(d.alpha_min),
         beta: spec.beta.unwrap_or(d.beta),
     };
-    non_negative("viscosity.alpha_max", v.alpha_max)?;
-    non_negative("viscosity.alpha_min", v.alpha_min)?;
-    non_negative("viscosity.beta", v.beta)?;
+    let range = (0.0, bounds::DISSIPATION_MAX);
+    within("viscosity.alpha_max", v.alpha_max, range)?;
+    within("viscosity.alpha_min", v.alpha_min, range)?;
+    within("viscosity.beta", v.beta, range)?;
     if v.alpha_min > v.alpha_max {
         return Err(SpecError::invalid(
             "viscosity.alpha_min",
@@ -550,10 +660,13 @@ fn resolve_mhd(spec: Option<&MhdSpec>) -> Result<Mhd, SpecError> {
         overcleaning: spec.overcleaning.unwrap_or(1.0),
     };
     non_negative("mhd.cleaning_sigma", m.cleaning_sigma)?;
-    if !(m.overcleaning >= 1.0 && m.overcleaning.is_finite()) {
+    if !(m.overcleaning >= 1.0 && m.overcleaning <= bounds::OVERCLEANING_MAX) {
         return Err(SpecError::invalid(
             "mhd.overcleaning",
-            "must be a finite number >= 1 (the cleaning speed in units of the fast speed)",
+            format!(
+                "must lie in [1, {}] (the cleaning speed in units of the fast speed)",
+                bounds::OVERCLEANING_MAX
+            ),
         ));
     }
     if !m.cleaning && m.overcleaning != 1.0 {
@@ -594,6 +707,123 @@ fn classify_serde_error(path: &str, message: &str) -> SpecError {
         return SpecError::new("invalid_value", path, message.to_string());
     }
     SpecError::new("invalid_type", path, message.to_string())
+}
+
+/// Integer fields that also take a JSON number with no fractional part (`1019.0`), as
+/// JSON Schema's `integer` does; anything else is a type error naming the field.
+mod integral {
+    use serde::de::{Deserializer, Error, Visitor};
+    use std::fmt;
+    use std::marker::PhantomData;
+
+    pub fn option<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+    where
+        D: Deserializer<'de>,
+        T: TryFrom<u64>,
+    {
+        d.deserialize_any(Integral(PhantomData)).map(Some)
+    }
+
+    struct Integral<T>(PhantomData<T>);
+
+    impl<T: TryFrom<u64>> Integral<T> {
+        fn fit<E: Error>(v: u64) -> Result<T, E> {
+            T::try_from(v).map_err(|_| E::custom(format!("integer {v} is out of range")))
+        }
+    }
+
+    impl<'de, T: TryFrom<u64>> Visitor<'de> for Integral<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a non-negative integer")
+        }
+        fn visit_u64<E: Error>(self, v: u64) -> Result<T, E> {
+            Self::fit(v)
+        }
+        fn visit_i64<E: Error>(self, v: i64) -> Result<T, E> {
+            let v = u64::try_from(v).map_err(|_| E::custom(format!("integer {v} is negative")))?;
+            Self::fit(v)
+        }
+        fn visit_f64<E: Error>(self, v: f64) -> Result<T, E> {
+            // Exact below 2^53; larger values are out of range of every field anyway.
+            if v.fract() == 0.0 && (0.0..9.0e15).contains(&v) {
+                Self::fit(v as u64)
+            } else {
+                Err(E::custom(format!("{v} is not a non-negative integer")))
+            }
+        }
+    }
+}
+
+/// JSON text to a `serde_json::Value`, refusing an object that holds a key twice.
+mod unique_keys {
+    use serde::de::{DeserializeSeed, Deserializer, Error, MapAccess, SeqAccess, Visitor};
+    use serde_json::{Map, Value};
+    use std::fmt;
+
+    pub fn parse(text: &str) -> Result<Value, serde_json::Error> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let value = Unique.deserialize(&mut de)?;
+        de.end()?;
+        Ok(value)
+    }
+
+    struct Unique;
+
+    impl<'de> DeserializeSeed<'de> for Unique {
+        type Value = Value;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    impl<'de> Visitor<'de> for Unique {
+        type Value = Value;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a JSON value")
+        }
+        fn visit_bool<E: Error>(self, v: bool) -> Result<Value, E> {
+            Ok(Value::Bool(v))
+        }
+        fn visit_i64<E: Error>(self, v: i64) -> Result<Value, E> {
+            Ok(Value::from(v))
+        }
+        fn visit_u64<E: Error>(self, v: u64) -> Result<Value, E> {
+            Ok(Value::from(v))
+        }
+        fn visit_f64<E: Error>(self, v: f64) -> Result<Value, E> {
+            serde_json::Number::from_f64(v)
+                .map(Value::Number)
+                .ok_or_else(|| E::custom("a number out of range"))
+        }
+        fn visit_str<E: Error>(self, v: &str) -> Result<Value, E> {
+            Ok(Value::String(v.to_owned()))
+        }
+        fn visit_string<E: Error>(self, v: String) -> Result<Value, E> {
+            Ok(Value::String(v))
+        }
+        fn visit_unit<E: Error>(self) -> Result<Value, E> {
+            Ok(Value::Null)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Value, A::Error> {
+            let mut items = Vec::new();
+            while let Some(v) = seq.next_element_seed(Unique)? {
+                items.push(v);
+            }
+            Ok(Value::Array(items))
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Value, A::Error> {
+            let mut out = Map::new();
+            while let Some(key) = map.next_key::<String>()? {
+                if out.contains_key(&key) {
+                    return Err(A::Error::custom(format!("duplicate key '{key}'")));
+                }
+                let v = map.next_value_seed(Unique)?;
+                out.insert(key, v);
+            }
+            Ok(Value::Object(out))
+        }
+    }
 }
 
 /// Applies a `--set key.path=value` to a JSON specification. The value is parsed as
@@ -681,6 +911,117 @@ mod tests {
             let e = resolve(spec.clone()).unwrap_err();
             assert_eq!(e.field, field, "{spec}: {e}");
         }
+    }
+
+    #[test]
+    fn a_lattice_too_large_to_count_is_refused_not_wrapped() {
+        // 4194304^3 = 2^66 wrapped to 0 in 64 bits and passed the particle limit.
+        for (scene, dim, resolution) in [
+            ("sedov", 3, 4_194_304u64),
+            ("random_box", 3, 4_194_304),
+            ("sedov", 2, 4_294_967_295),
+            ("sod", 1, 4_000_001),
+        ] {
+            let e =
+                resolve(json!({"scene": scene, "dim": dim, "resolution": resolution})).unwrap_err();
+            assert_eq!(
+                e.code, "too_many_particles",
+                "{scene} {dim}D {resolution}: {e}"
+            );
+            assert_eq!(e.field, "resolution");
+        }
+        // Just past the limit, counted exactly.
+        let e = resolve(json!({"scene": "sedov", "dim": 3, "resolution": 159})).unwrap_err();
+        assert_eq!(e.code, "too_many_particles", "{e}");
+        assert!(resolve(json!({"scene": "sedov", "dim": 3, "resolution": 158})).is_ok());
+    }
+
+    #[test]
+    fn factors_that_scale_the_step_count_are_bounded() {
+        let cases = [
+            (json!({"scene": "sod", "courant": 1e-300}), "courant"),
+            (
+                json!({"scene": "sod", "force_factor": 1e-300}),
+                "force_factor",
+            ),
+            (json!({"scene": "sod", "courant": 0.009}), "courant"),
+            (
+                json!({"scene": "sod", "h_tolerance": 1e-300}),
+                "h_tolerance",
+            ),
+            (json!({"scene": "sod", "hfact": 100.0}), "hfact"),
+            (
+                json!({"scene": "sod", "eos": {"gamma": 1e300}}),
+                "eos.gamma",
+            ),
+            (
+                json!({"scene": "sod", "viscosity": {"alpha_max": 1e300}}),
+                "viscosity.alpha_max",
+            ),
+            (
+                json!({"scene": "sod", "conductivity": {"alpha_u": 1e9}}),
+                "conductivity.alpha_u",
+            ),
+            (
+                json!({"scene": "orszag_tang", "mhd": {"overcleaning": 1e9}}),
+                "mhd.overcleaning",
+            ),
+        ];
+        for (spec, field) in cases {
+            let e = resolve(spec.clone()).unwrap_err();
+            assert_eq!(
+                (e.code, e.field.as_str()),
+                ("invalid_value", field),
+                "{spec}: {e}"
+            );
+        }
+        assert!(resolve(json!({"scene": "sod", "courant": 0.01, "force_factor": 0.01})).is_ok());
+    }
+
+    #[test]
+    fn snapshot_count_is_bounded_and_t_end_finite() {
+        let e = resolve(json!({"scene": "sod", "snapshot_interval": 1e-12})).unwrap_err();
+        assert_eq!(e.field, "snapshot_interval", "{e}");
+        assert!(e.message.contains("1000"), "{e}");
+        // t_end 0.2 every 2e-4: 1,001 snapshots, one too many; 0.2 / 2.5e-4 is 801.
+        let e = resolve(json!({"scene": "sod", "snapshot_interval": 2e-4})).unwrap_err();
+        assert_eq!(e.field, "snapshot_interval", "{e}");
+        assert!(resolve(json!({"scene": "sod", "snapshot_interval": 2.5e-4})).is_ok());
+        let e = resolve(json!({"scene": "sod", "t_end": 1e308})).unwrap_err();
+        assert_eq!(e.field, "snapshot_interval", "{e}");
+        let e = RunSpec::from_value(json!({"scene": "sod", "t_end": "inf"})).unwrap_err();
+        assert_eq!(e.field, "t_end", "{e}");
+    }
+
+    #[test]
+    fn integer_fields_take_integral_numbers_only() {
+        let c = resolve(json!({"scene": "sod", "resolution": 1019.0, "dim": 1.0})).unwrap();
+        assert_eq!((c.resolution, c.dim), (1019, 1));
+        for bad in [json!(1019.5), json!(-3), json!(4294967296u64), json!("64")] {
+            let e = resolve(json!({"scene": "sod", "resolution": bad})).unwrap_err();
+            assert_eq!(
+                (e.code, e.field.as_str()),
+                ("invalid_type", "resolution"),
+                "{bad}: {e}"
+            );
+        }
+        let e = resolve(json!({"scene": "sod", "dim": 256})).unwrap_err();
+        assert_eq!(e.field, "dim", "{e}");
+    }
+
+    #[test]
+    fn duplicate_keys_are_refused_at_any_depth() {
+        for text in [
+            r#"{"scene": "sod", "scene": "sedov"}"#,
+            r#"{"scene": "sod", "viscosity": {"switch": "none", "switch": "constant"}}"#,
+        ] {
+            let e = RunSpec::from_json(text).unwrap_err();
+            assert_eq!(e.code, "invalid_json", "{text}: {e}");
+            assert!(e.message.contains("duplicate key"), "{e}");
+        }
+        let deep = format!("{}{}", "[".repeat(10_000), "]".repeat(10_000));
+        assert_eq!(RunSpec::from_json(&deep).unwrap_err().code, "invalid_json");
+        assert!(RunSpec::from_json(r#"{"scene": "sod", "params": {}}"#).is_ok());
     }
 
     #[test]

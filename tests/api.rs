@@ -191,6 +191,7 @@ async fn malformed_bodies_get_the_same_error_shape() {
 async fn the_particle_limit_is_the_configured_one() {
     let app = app_with(Limits {
         max_particles: 1000,
+        ..Limits::default()
     })
     .await;
     let (s, b) = submit(&app, json!({"scene": "sod", "resolution": 2000})).await;

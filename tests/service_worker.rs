@@ -13,8 +13,8 @@ use tower::ServiceExt;
 
 use spmhd::api::{self, AppState};
 use spmhd::driver::{
-    DiagnosticsRow, Event, Flow, Observer, Outcome, Progress, RunError, SnapshotRecord, Start,
-    Summary,
+    Budget, DiagnosticsRow, Event, Flow, Observer, Outcome, Progress, RunError, SnapshotRecord,
+    Start, Summary,
 };
 use spmhd::engine::EngineError;
 use spmhd::spec::{Limits, RunConfig, RunSpec};
@@ -122,6 +122,7 @@ impl JobRunner for FakeRunner {
         dir: &Path,
         start: Start,
         observer: &mut dyn Observer,
+        _budget: &Budget,
     ) -> Result<Outcome, RunError> {
         assert!(
             rayon::current_thread_index().is_some(),
@@ -206,7 +207,7 @@ async fn an_engine_failure_ends_failed_naming_step_and_particle_and_keeps_snapsh
         ..Default::default()
     });
     let worker = rig.worker(runner, 1);
-    let job = worker.submit(&config(20)).await.expect("submit");
+    let job = worker.submit(&config(20), None).await.expect("submit");
     let job = wait_status(
         &rig.store,
         &job.id,
@@ -245,7 +246,7 @@ async fn many_jobs_are_each_claimed_once_and_run_at_most_n_at_once() {
     let worker = rig.worker(runner.clone(), 3);
     let mut ids = Vec::new();
     for _ in 0..15 {
-        ids.push(worker.submit(&config(10)).await.expect("submit").id);
+        ids.push(worker.submit(&config(10), None).await.expect("submit").id);
     }
     for id in &ids {
         let job = wait_status(&rig.store, id, Duration::from_secs(30), JobStatus::is_final).await;
@@ -275,7 +276,7 @@ async fn a_shutdown_requeues_a_running_job_and_the_next_instance_resumes_it() {
         ..Default::default()
     });
     let first = rig.worker(slow.clone(), 1);
-    let job = first.submit(&config(100)).await.expect("submit");
+    let job = first.submit(&config(100), None).await.expect("submit");
     let start = Instant::now();
     while rig
         .store
@@ -331,7 +332,7 @@ async fn a_live_event_stream_carries_every_kind_and_ends_after_the_final_status(
     let config_w = WorkerConfig::new(rig.dir.path().join("jobs"), 1, 1);
     let worker = WorkerHandle::new(rig.store.clone(), EventHub::default(), runner, config_w);
     let router = api::router(AppState::new(worker.clone(), Limits::default()));
-    let job = worker.submit(&config(20)).await.expect("submit");
+    let job = worker.submit(&config(20), None).await.expect("submit");
     let req = Request::get(format!("/v1/jobs/{}/events", job.id))
         .body(Body::empty())
         .expect("req");

@@ -24,6 +24,20 @@ pub enum ApiError {
     },
     #[error("{0} not found")]
     NotFound(String),
+    /// No bearer token, or one the store does not know, on a server that has tokens.
+    #[error("{message}")]
+    Unauthorized {
+        message: &'static str,
+        /// A token was given but is not valid (RFC 6750's `invalid_token`).
+        invalid_token: bool,
+    },
+    /// A quota or the queue is full; `retry_after_s` says when to try again.
+    #[error("{message}")]
+    TooManyRequests {
+        code: &'static str,
+        message: String,
+        retry_after_s: u64,
+    },
     /// A known route asked with a method it does not serve; `allow` lists those it does.
     #[error("this route serves {allow} only")]
     MethodNotAllowed { allow: String },
@@ -68,6 +82,8 @@ impl ApiError {
             },
             ApiError::BadRequest { .. } => StatusCode::BAD_REQUEST,
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::Unauthorized { .. } => StatusCode::UNAUTHORIZED,
+            ApiError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict { .. } => StatusCode::CONFLICT,
             ApiError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
@@ -91,6 +107,12 @@ impl ApiError {
                 message,
             } => (code, message.clone(), Some(field.clone())),
             ApiError::NotFound(_) => ("not_found", self.to_string(), None),
+            ApiError::Unauthorized { .. } => (
+                "unauthorized",
+                self.to_string(),
+                Some("Authorization".into()),
+            ),
+            ApiError::TooManyRequests { code, message, .. } => (code, message.clone(), None),
             ApiError::MethodNotAllowed { .. } => ("method_not_allowed", self.to_string(), None),
             ApiError::Conflict { code, message } => (code, message.clone(), None),
             ApiError::BodyTooLarge { .. } => ("body_too_large", self.to_string(), None),
@@ -126,6 +148,22 @@ impl IntoResponse for ApiError {
                 if let Ok(v) = HeaderValue::from_str(&allow) {
                     response.headers_mut().insert(header::ALLOW, v);
                 }
+            }
+            ApiError::Unauthorized { invalid_token, .. } => {
+                let challenge = if invalid_token {
+                    r#"Bearer realm="spmhd", error="invalid_token""#
+                } else {
+                    r#"Bearer realm="spmhd""#
+                };
+                response.headers_mut().insert(
+                    header::WWW_AUTHENTICATE,
+                    HeaderValue::from_static(challenge),
+                );
+            }
+            ApiError::TooManyRequests { retry_after_s, .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
             }
             _ => {}
         }

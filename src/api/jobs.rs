@@ -3,25 +3,72 @@
 use axum::extract::{Path, State};
 use axum::http::{header, StatusCode};
 use axum::response::IntoResponse;
-use axum::Json;
+use axum::{Extension, Json};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
+use super::auth::Caller;
 use super::error::ApiError;
 use super::extract::{ApiQuery, SpecBody};
 use super::AppState;
 use crate::driver::Progress;
-use crate::store::{CancelState, Cursor, Deleted, Job, JobStatus, ListQuery};
+use crate::store::{CancelState, Created, Cursor, Deleted, Job, JobStatus, ListQuery};
 
 pub const DEFAULT_LIMIT: u32 = 50;
 pub const MAX_LIMIT: u32 = 500;
 
+/// When to try again after a full queue, and after a full byte quota (which frees only
+/// as the caller deletes jobs or the retention sweeper does).
+const RETRY_QUEUE_S: u64 = 30;
+const RETRY_BYTES_S: u64 = 3600;
+
 pub async fn create(
     State(s): State<AppState>,
+    Extension(caller): Extension<Caller>,
     SpecBody(spec): SpecBody,
 ) -> Result<impl IntoResponse, ApiError> {
     let config = spec.resolve(&s.limits)?;
-    let job = s.worker.submit(&config).await?;
+    let owner = caller.owner();
+    let quota = s.service.quota;
+    let usage = s.store.usage(owner).await?;
+    if u64::try_from(usage.bytes).unwrap_or(0) >= quota.bytes {
+        return Err(ApiError::TooManyRequests {
+            code: "quota_exceeded",
+            message: format!(
+                "your jobs' snapshots hold {} bytes, the quota is {}; delete finished jobs",
+                usage.bytes, quota.bytes
+            ),
+            retry_after_s: RETRY_BYTES_S,
+        });
+    }
+    let created = s
+        .store
+        .create_job_within(&config, owner, s.service.max_queued, quota.jobs_queued)
+        .await?;
+    let job = match created {
+        Created::Job(job) => *job,
+        Created::OwnerQueueFull => {
+            return Err(ApiError::TooManyRequests {
+                code: "quota_exceeded",
+                message: format!(
+                    "you have {} jobs queued, the quota is {}",
+                    quota.jobs_queued, quota.jobs_queued
+                ),
+                retry_after_s: RETRY_QUEUE_S,
+            })
+        }
+        Created::QueueFull => {
+            return Err(ApiError::TooManyRequests {
+                code: "queue_full",
+                message: format!(
+                    "the queue holds {} jobs, as many as this server takes",
+                    s.service.max_queued
+                ),
+                retry_after_s: RETRY_QUEUE_S,
+            })
+        }
+    };
+    s.worker.queued(&job, &config);
     let location = format!("/v1/jobs/{}", job.id);
     Ok((
         StatusCode::CREATED,
@@ -40,9 +87,11 @@ pub struct ListParams {
 
 pub async fn list(
     State(s): State<AppState>,
+    Extension(caller): Extension<Caller>,
     ApiQuery(p): ApiQuery<ListParams>,
 ) -> Result<Json<Value>, ApiError> {
-    let query = list_query(&p)?;
+    let mut query = list_query(&p)?;
+    query.owner = caller.list_scope();
     let page = s.store.list_jobs(&query).await?;
     let jobs: Vec<Value> = page.jobs.iter().map(view).collect();
     Ok(Json(json!({"jobs": jobs, "next_cursor": page.next_cursor})))
@@ -75,6 +124,7 @@ fn list_query(p: &ListParams) -> Result<ListQuery, ApiError> {
         .transpose()?;
     Ok(ListQuery {
         status,
+        owner: None,
         limit,
         cursor,
     })

@@ -7,11 +7,13 @@
 //! **Architecture Invariant**: handlers parse, call the store or the worker handle, and
 //! map the result. No SQL and no particles here; every error leaves as [`ApiError`].
 
+pub mod auth;
 pub mod error;
 pub mod events;
 pub mod extract;
 pub mod health;
 pub mod jobs;
+pub mod limits;
 pub mod openapi;
 pub mod scenes;
 pub mod snapshots;
@@ -29,12 +31,52 @@ use tracing::Level;
 
 pub use error::ApiError;
 
+use crate::driver::Budget;
 use crate::spec::Limits;
 use crate::store::Store;
 use crate::worker::{EventHub, WorkerHandle};
 
 /// Largest request body accepted (a run specification is a few hundred bytes).
 pub const BODY_LIMIT: usize = 64 * 1024;
+
+/// What one token (or, on a server without tokens, everyone together) may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Quota {
+    pub jobs_queued: u32,
+    pub jobs_running: u32,
+    /// Bytes of snapshots of its jobs on disk.
+    pub bytes: u64,
+}
+
+/// The limits a server enforces, as `GET /v1/limits` states them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServiceLimits {
+    /// What a specification may ask for.
+    pub spec: Limits,
+    /// What one job may spend (enforced by the workers, stated here).
+    pub budget: Budget,
+    pub quota: Quota,
+    /// Jobs queued at once, all callers together.
+    pub max_queued: u32,
+    /// Finished jobs older than this are deleted; `None` keeps them.
+    pub retention: Option<std::time::Duration>,
+}
+
+impl Default for ServiceLimits {
+    fn default() -> Self {
+        ServiceLimits {
+            spec: Limits::default(),
+            budget: Budget::UNLIMITED,
+            quota: Quota {
+                jobs_queued: 100,
+                jobs_running: u32::MAX,
+                bytes: u64::MAX,
+            },
+            max_queued: 1_000,
+            retention: None,
+        }
+    }
+}
 
 /// What handlers share. Cheap to clone.
 #[derive(Clone)]
@@ -43,15 +85,29 @@ pub struct AppState {
     pub worker: WorkerHandle,
     pub events: EventHub,
     pub limits: Limits,
+    pub service: ServiceLimits,
 }
 
 impl AppState {
+    /// A state with the default quotas and no budgets, admitting specifications within
+    /// `limits`.
     pub fn new(worker: WorkerHandle, limits: Limits) -> Self {
+        AppState::with_service(
+            worker,
+            ServiceLimits {
+                spec: limits,
+                ..ServiceLimits::default()
+            },
+        )
+    }
+
+    pub fn with_service(worker: WorkerHandle, service: ServiceLimits) -> Self {
         AppState {
             store: worker.store().clone(),
             events: worker.events().clone(),
             worker,
-            limits,
+            limits: service.spec,
+            service,
         }
     }
 }
@@ -100,6 +156,7 @@ pub fn routes() -> Vec<Route> {
             snapshots::download,
         ),
         route(Method::GET, "/v1/scenes", scenes::catalogue),
+        route(Method::GET, "/v1/limits", limits::limits),
         route(Method::GET, "/healthz", health::healthz),
         route(Method::GET, "/openapi.json", openapi::document),
     ]
@@ -115,6 +172,10 @@ pub fn router(state: AppState) -> Router {
     router
         .fallback(not_found)
         .layer(axum::middleware::from_fn(method_not_allowed))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            auth::authenticate,
+        ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
         .layer(
             TraceLayer::new_for_http()

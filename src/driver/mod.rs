@@ -134,11 +134,46 @@ pub enum Outcome {
     },
 }
 
+/// What one run may spend. A run that would pass a budget stops with
+/// [`RunError::Budget`], keeping its snapshots; budgets count the whole run, resumed
+/// attempts included (the particle-steps and wall time so far are restart state).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    /// Particles advanced, summed over steps (`summary.json`'s `particle_steps`).
+    pub max_particle_steps: u64,
+    /// Seconds of wall time stepping and writing.
+    pub max_wall_s: f64,
+    /// Bytes of snapshots in the run's folder.
+    pub max_bytes: u64,
+}
+
+impl Budget {
+    /// No bound: the command line's runs, benches and tests.
+    pub const UNLIMITED: Budget = Budget {
+        max_particle_steps: u64::MAX,
+        max_wall_s: f64::INFINITY,
+        max_bytes: u64::MAX,
+    };
+}
+
+/// Which budget a run passed, and by how much.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the run would pass its budget of {limit} {what} (used {used} so far)")]
+pub struct BudgetExceeded {
+    /// `particle_steps`, `wall_s` or `bytes`.
+    pub what: &'static str,
+    pub limit: f64,
+    pub used: f64,
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// The physics failed: a non-finite value, an h iteration that did not converge.
     #[error(transparent)]
     Engine(#[from] crate::engine::EngineError),
+    /// A budget of [`Budget`] would be passed.
+    #[error(transparent)]
+    Budget(#[from] BudgetExceeded),
     #[error(transparent)]
     Io(#[from] crate::io::snapshot::IoError),
     #[error("{0}")]
@@ -196,16 +231,29 @@ fn snapshot_time(config: &RunConfig, index: u32) -> f64 {
     }
 }
 
-/// Runs `config` in `dir` (created if missing).
+/// Runs `config` in `dir` (created if missing), without budgets.
 pub fn run(
     config: &RunConfig,
     dir: &Path,
     start: Start,
     observer: &mut dyn Observer,
 ) -> Result<Outcome, RunError> {
+    run_bounded(config, dir, start, observer, &Budget::UNLIMITED)
+}
+
+/// Runs `config` in `dir` (created if missing) within `budget`.
+pub fn run_bounded(
+    config: &RunConfig,
+    dir: &Path,
+    start: Start,
+    observer: &mut dyn Observer,
+    budget: &Budget,
+) -> Result<Outcome, RunError> {
     let mut watch = Watch {
         inner: observer,
         stop: false,
+        bytes: 0,
+        largest: 0,
     };
     let observer = &mut watch;
     let scene = scenes::find(&config.scene)
@@ -226,8 +274,14 @@ pub fn run(
             restart::Progress::fresh(sim, domain, initial)
         }
     };
+    for (_, path) in folder::list_complete_snapshots(dir)? {
+        let bytes = std::fs::metadata(&path)
+            .map_err(|e| fs_error(&path, e))?
+            .len();
+        observer.count_snapshot(bytes);
+    }
     let mut writer = writer::Writer::default();
-    let ended = advance(config, scene, dir, &mut run, &mut writer, observer);
+    let ended = advance(config, scene, dir, &mut run, &mut writer, observer, budget);
     // A snapshot taken before a failure is still announced: it is a good restart point.
     let waiting = Instant::now();
     let flushed = writer.finish(observer);
@@ -256,6 +310,7 @@ fn advance(
     run: &mut restart::Progress,
     writer: &mut writer::Writer,
     observer: &mut Watch<'_>,
+    budget: &Budget,
 ) -> Result<Flow, RunError> {
     let wall = Instant::now();
     let wall_before = run.wall_s;
@@ -279,6 +334,18 @@ fn advance(
         if at_snapshot || clock.step.is_multiple_of(DIAGNOSTICS_EVERY) {
             emit_diagnostics(config, dir, run, dt_last, elapsed(&wall), observer)?;
         }
+        if at_snapshot {
+            // The one in flight first (`start` would wait for it too), so that the byte
+            // budget counts every snapshot before this one.
+            writer.finish(observer)?;
+        }
+        check_budget(
+            budget,
+            run.particle_steps,
+            elapsed(&wall),
+            observer,
+            at_snapshot,
+        )?;
         if at_snapshot {
             run.wall_s = elapsed(&wall);
             write_snapshot(config, scene, dir, run, writer, observer)?;
@@ -307,15 +374,58 @@ fn advance(
     Ok(Flow::Continue)
 }
 
+/// Fails the step if the run has passed a budget, or if the snapshot it is about to
+/// write would take its folder past the byte budget (judged by its largest snapshot so
+/// far: every snapshot of a run has the same particles and columns).
+fn check_budget(
+    budget: &Budget,
+    particle_steps: u64,
+    wall_s: f64,
+    watch: &Watch<'_>,
+    writing: bool,
+) -> Result<(), BudgetExceeded> {
+    let next = if writing { watch.largest } else { 0 };
+    let over = [
+        (
+            "particle_steps",
+            particle_steps as f64,
+            budget.max_particle_steps as f64,
+        ),
+        ("wall_s", wall_s, budget.max_wall_s),
+        (
+            "bytes",
+            watch.bytes.saturating_add(next) as f64,
+            budget.max_bytes as f64,
+        ),
+    ];
+    match over.into_iter().find(|(_, used, limit)| used > limit) {
+        Some((what, used, limit)) => Err(BudgetExceeded { what, limit, used }),
+        None => Ok(()),
+    }
+}
+
 /// Remembers a stop asked for in answer to any event, so that the run ends after the
-/// step in which it was asked.
+/// step in which it was asked, and counts the bytes of the run's snapshots.
 struct Watch<'a> {
     inner: &'a mut dyn Observer,
     stop: bool,
+    /// Bytes of the complete snapshots in the folder.
+    bytes: u64,
+    largest: u64,
+}
+
+impl Watch<'_> {
+    fn count_snapshot(&mut self, bytes: u64) {
+        self.bytes = self.bytes.saturating_add(bytes);
+        self.largest = self.largest.max(bytes);
+    }
 }
 
 impl Observer for Watch<'_> {
     fn event(&mut self, event: Event) -> Flow {
+        if let Event::Snapshot(record) = &event {
+            self.count_snapshot(record.bytes);
+        }
         if self.inner.event(event) == Flow::Stop {
             self.stop = true;
         }

@@ -101,7 +101,10 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
     let Some((index, path)) = folder::list_complete_snapshots(dir)?.pop() else {
         return Ok(None);
     };
-    let snap = snapshot::read_snapshot(&path)?;
+    // No more particles than the run has: a damaged or foreign file cannot make the
+    // reader allocate beyond the run's own size.
+    let expected = crate::scenes::find(&config.scene).map_or(0, |s| s.particle_count(config));
+    let snap = snapshot::read_snapshot_bounded(&path, expected)?;
     let stored: Option<RunConfig> = serde_json::from_str(&snap.header.specification).ok();
     if stored.as_ref() != Some(config) {
         return Err(RunError::Setup(format!(

@@ -130,10 +130,56 @@ pub fn write_snapshot(path: &Path, snap: &Snapshot) -> Result<WrittenFile, IoErr
 /// hdf5-pure exposes), so compare against a snapshot whose columns are sorted the same way.
 /// Header scalars are accepted both as scalars and as one-element arrays.
 pub fn read_snapshot(path: &Path) -> Result<Snapshot, IoError> {
-    let file = hdf5_pure::File::open(path).map_err(hdf5_error(path))?;
-    let header = read_header(path, &file)?;
-    let columns = read_columns(path, &file, header.num_part)?;
-    Ok(Snapshot { header, columns })
+    read_snapshot_bounded(path, u64::MAX)
+}
+
+/// [`read_snapshot`] of a file that may be hostile: it holds at most `max_rows` particles,
+/// and no dataset may declare more data than its file could hold compressed (deflate
+/// expands at most [`DEFLATE_MAX_RATIO`] times), so that what is allocated is bounded by
+/// `max_rows` and the file's size whatever its header claims. A reader that panics on a
+/// malformed file is caught and reported as an error of that file.
+pub fn read_snapshot_bounded(path: &Path, max_rows: u64) -> Result<Snapshot, IoError> {
+    let read = || -> Result<Snapshot, IoError> {
+        let file_len = fs::metadata(path).map_err(atomic::fs_error(path))?.len();
+        let file = hdf5_pure::File::open(path).map_err(hdf5_error(path))?;
+        let header = read_header(path, &file)?;
+        if header.num_part > max_rows {
+            return Err(layout_error(
+                path,
+                format!(
+                    "{} particles, more than the {max_rows} allowed",
+                    header.num_part
+                ),
+            ));
+        }
+        let bound = DataBound {
+            rows: header.num_part,
+            max_bytes: file_len.saturating_mul(DEFLATE_MAX_RATIO),
+        };
+        let columns = read_columns(path, &file, bound)?;
+        Ok(Snapshot { header, columns })
+    };
+    std::panic::catch_unwind(read).unwrap_or_else(|_| {
+        Err(IoError::Hdf5 {
+            path: path.display().to_string(),
+            message: "malformed file (the HDF5 reader gave up on it)".into(),
+        })
+    })
+}
+
+/// The largest expansion of deflate (RFC 1951): a stream of maximal-length matches gives
+/// 258 bytes for each 2 bits, about 1032 to 1.
+pub const DEFLATE_MAX_RATIO: u64 = 1032;
+
+/// Columns wider than this are refused (spmhd writes scalars and 3-vectors).
+const MAX_WIDTH: u64 = 16;
+
+/// What the columns of one file may hold.
+#[derive(Debug, Clone, Copy)]
+struct DataBound {
+    rows: u64,
+    /// Decoded bytes of one dataset.
+    max_bytes: u64,
 }
 
 /// Size and SHA-256 of a file on disk, to check a snapshot against the job store.
@@ -429,7 +475,11 @@ impl<'a> Attrs<'a> {
     }
 }
 
-fn read_columns(path: &Path, file: &hdf5_pure::File, rows: u64) -> Result<Vec<Column>, IoError> {
+fn read_columns(
+    path: &Path,
+    file: &hdf5_pure::File,
+    bound: DataBound,
+) -> Result<Vec<Column>, IoError> {
     let group = file.group("PartType0").map_err(hdf5_error(path))?;
     let mut names = group.datasets().map_err(hdf5_error(path))?;
     names.sort();
@@ -437,7 +487,7 @@ fn read_columns(path: &Path, file: &hdf5_pure::File, rows: u64) -> Result<Vec<Co
         .into_iter()
         .map(|name| {
             let ds = group.dataset(&name).map_err(hdf5_error(path))?;
-            let data = read_column(path, &name, &ds, rows)?;
+            let data = read_column(path, &name, &ds, bound)?;
             Ok(Column { name, data })
         })
         .collect()
@@ -450,13 +500,24 @@ fn read_column(
     path: &Path,
     name: &str,
     ds: &hdf5_pure::Dataset,
-    rows: u64,
+    bound: DataBound,
 ) -> Result<ColumnData, IoError> {
+    let rows = bound.rows;
     let bad = |what: String| layout_error(path, format!("/PartType0/{name}: {what}"));
     let shape = ds.shape().map_err(hdf5_error(path))?;
     let dtype = ds.dtype().map_err(hdf5_error(path))?;
     if shape.first() != Some(&rows) {
         return Err(bad(format!("shape {shape:?} for {rows} particles")));
+    }
+    let width = shape.get(1).copied().unwrap_or(1);
+    let bytes = rows
+        .checked_mul(width)
+        .and_then(|n| n.checked_mul(8))
+        .filter(|&b| width <= MAX_WIDTH && b <= bound.max_bytes);
+    if bytes.is_none() {
+        return Err(bad(format!(
+            "shape {shape:?} declares more data than the file can hold"
+        )));
     }
     let data = match (dtype, shape.as_slice()) {
         (DType::F64, [_]) => ColumnData::F64 {

@@ -7,12 +7,18 @@ use crate::spec::RunConfig;
 
 use super::models::{DiagnosticsDbRow, JobRow, SnapshotRow};
 use super::{
-    now_ms, CancelState, Counts, Cursor, Deleted, Ending, Job, JobPage, JobStatus, Lease,
-    ListQuery, Snapshot, Store, StoreError,
+    now_ms, CancelState, Counts, Created, Cursor, Deleted, Ending, Job, JobError, JobPage,
+    JobStatus, Lease, ListQuery, Orphans, Recovered, Snapshot, Store, StoreError, Usage,
 };
 
 const JOB_COLUMNS: &str = "id, seq, status, spec, progress, created_at, started_at, \
-     finished_at, error, summary, cancel_requested, attempts, lease_owner, lease_expires_at";
+     finished_at, error, summary, cancel_requested, attempts, lease_owner, lease_expires_at, \
+     owner, crashes";
+
+/// A job that has been running when its process died this many times is failed with
+/// code `crashed` instead of being requeued again: a job that kills the process cannot
+/// put the service in a crash loop.
+pub const MAX_CRASHES: i64 = 2;
 
 fn to_json<T: serde::Serialize>(value: &T) -> Result<String, StoreError> {
     serde_json::to_string(value).map_err(|e| StoreError::Encode(e.to_string()))
@@ -32,20 +38,115 @@ fn lease_until(lease: Duration) -> i64 {
 }
 
 impl Store {
-    /// Queues a new job running `config`.
-    pub async fn create_job(&self, config: &RunConfig) -> Result<Job, StoreError> {
+    /// Queues a new job running `config`, owned by the token named `owner` (`None`: a
+    /// server without tokens).
+    pub async fn create_job(
+        &self,
+        config: &RunConfig,
+        owner: Option<&str>,
+    ) -> Result<Job, StoreError> {
         let id = uuid::Uuid::new_v4().to_string();
         let sql = format!(
-            "INSERT INTO jobs (id, status, spec, created_at) VALUES (?, 'queued', ?, ?) \
-             RETURNING {JOB_COLUMNS}"
+            "INSERT INTO jobs (id, status, spec, created_at, owner) \
+             VALUES (?, 'queued', ?, ?, ?) RETURNING {JOB_COLUMNS}"
         );
         let row: JobRow = sqlx::query_as(&sql)
             .bind(&id)
             .bind(to_json(config)?)
             .bind(now_ms())
+            .bind(owner)
             .fetch_one(&self.pool)
             .await?;
         row.try_into()
+    }
+
+    /// Queues a job as [`Store::create_job`] does, unless the queue already holds
+    /// `max_queued` jobs, or `owner` already has `max_queued_per_owner` queued: checked
+    /// and inserted in one statement, so that concurrent submissions cannot overshoot.
+    pub async fn create_job_within(
+        &self,
+        config: &RunConfig,
+        owner: Option<&str>,
+        max_queued: u32,
+        max_queued_per_owner: u32,
+    ) -> Result<Created, StoreError> {
+        let id = uuid::Uuid::new_v4().to_string();
+        let sql = format!(
+            "INSERT INTO jobs (id, status, spec, created_at, owner) \
+             SELECT ?, 'queued', ?, ?, ? \
+             WHERE (SELECT COUNT(*) FROM jobs WHERE status = 'queued') < ? \
+               AND (SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND owner IS ?) < ? \
+             RETURNING {JOB_COLUMNS}"
+        );
+        let row: Option<JobRow> = sqlx::query_as(&sql)
+            .bind(&id)
+            .bind(to_json(config)?)
+            .bind(now_ms())
+            .bind(owner)
+            .bind(i64::from(max_queued))
+            .bind(owner)
+            .bind(i64::from(max_queued_per_owner))
+            .fetch_optional(&self.pool)
+            .await?;
+        if let Some(row) = row {
+            return Ok(Created::Job(Box::new(row.try_into()?)));
+        }
+        let usage = self.usage(owner).await?;
+        Ok(if usage.jobs_queued >= i64::from(max_queued_per_owner) {
+            Created::OwnerQueueFull
+        } else {
+            Created::QueueFull
+        })
+    }
+
+    /// Whether job `id` exists, and if so the token that owns it.
+    pub async fn job_owner(&self, id: &str) -> Result<Option<Option<String>>, StoreError> {
+        let row: Option<(Option<String>,)> = sqlx::query_as("SELECT owner FROM jobs WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.map(|(owner,)| owner))
+    }
+
+    /// What `owner` (`None`: jobs without an owner) holds now: jobs queued and running,
+    /// and the bytes of its jobs' snapshots.
+    pub async fn usage(&self, owner: Option<&str>) -> Result<Usage, StoreError> {
+        let (queued, running): (i64, i64) = sqlx::query_as(
+            "SELECT COALESCE(SUM(status = 'queued'), 0), COALESCE(SUM(status = 'running'), 0) \
+             FROM jobs WHERE owner IS ? AND status IN ('queued', 'running')",
+        )
+        .bind(owner)
+        .fetch_one(&self.pool)
+        .await?;
+        let (bytes,): (i64,) = sqlx::query_as(
+            "SELECT COALESCE(SUM(s.bytes), 0) FROM snapshots s JOIN jobs j ON j.id = s.job_id \
+             WHERE j.owner IS ?",
+        )
+        .bind(owner)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(Usage {
+            jobs_queued: queued,
+            jobs_running: running,
+            bytes,
+        })
+    }
+
+    /// Finished jobs that ended before `before_ms`, oldest first, at most `limit`.
+    pub async fn finished_before(
+        &self,
+        before_ms: i64,
+        limit: u32,
+    ) -> Result<Vec<String>, StoreError> {
+        let rows: Vec<(String,)> = sqlx::query_as(
+            "SELECT id FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled') \
+               AND finished_at < ? ORDER BY finished_at LIMIT ?",
+        )
+        .bind(before_ms)
+        .bind(i64::from(limit))
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows.into_iter().map(|(id,)| id).collect())
     }
 
     pub async fn get_job(&self, id: &str) -> Result<Option<Job>, StoreError> {
@@ -64,13 +165,19 @@ impl Store {
         let fetch = i64::from(q.limit) + 1;
         let sql = format!(
             "SELECT {JOB_COLUMNS} FROM jobs WHERE seq < ? AND (? IS NULL OR status = ?) \
-             ORDER BY seq DESC LIMIT ?"
+               AND (? = 0 OR owner IS ?) ORDER BY seq DESC LIMIT ?"
         );
         let status = q.status.map(|s| s.as_str());
+        let (scoped, owner) = match &q.owner {
+            Some(owner) => (true, owner.as_deref()),
+            None => (false, None),
+        };
         let rows: Vec<JobRow> = sqlx::query_as(&sql)
             .bind(before)
             .bind(status)
             .bind(status)
+            .bind(scoped)
+            .bind(owner)
             .bind(fetch)
             .fetch_all(&self.pool)
             .await?;
@@ -105,30 +212,33 @@ impl Store {
         Ok(Counts { queued, running })
     }
 
-    /// Atomically takes the oldest queued job (or a running one whose lease expired) for
-    /// `owner`. One statement, so two workers, or two hosts, never get the same job.
+    /// Atomically takes the oldest queued job for `owner` (a worker instance) whose
+    /// token runs fewer than `max_running_per_owner` jobs. One statement, so two workers,
+    /// or two hosts, never get the same job. Running jobs whose lease expired are put
+    /// back in the queue (or failed) by [`Store::recover_running`] first.
     pub async fn claim_next(
         &self,
         owner: &str,
         lease: Duration,
+        max_running_per_owner: u32,
     ) -> Result<Option<Job>, StoreError> {
         let now = now_ms();
         let sql = format!(
             "UPDATE jobs SET status = 'running', lease_owner = ?, lease_expires_at = ?, \
                  started_at = COALESCE(started_at, ?), attempts = attempts + 1 \
-             WHERE seq = (SELECT seq FROM jobs \
-                          WHERE status = 'queued' \
-                             OR (status = 'running' AND lease_expires_at < ?) \
-                          ORDER BY seq LIMIT 1) \
-               AND (status = 'queued' OR (status = 'running' AND lease_expires_at < ?)) \
+             WHERE seq = (SELECT q.seq FROM jobs q \
+                          WHERE q.status = 'queued' \
+                            AND (SELECT COUNT(*) FROM jobs r \
+                                 WHERE r.status = 'running' AND r.owner IS q.owner) < ? \
+                          ORDER BY q.seq LIMIT 1) \
+               AND status = 'queued' \
              RETURNING {JOB_COLUMNS}"
         );
         let row: Option<JobRow> = sqlx::query_as(&sql)
             .bind(owner)
             .bind(now + lease.as_millis() as i64)
             .bind(now)
-            .bind(now)
-            .bind(now)
+            .bind(i64::from(max_running_per_owner))
             .fetch_optional(&self.pool)
             .await?;
         row.map(Job::try_from).transpose()
@@ -318,16 +428,51 @@ impl Store {
         Ok(done.rows_affected() == 1)
     }
 
-    /// Requeues every running job. Only for a single-host store at start-up, where every
-    /// running job belongs to a previous instance that died.
-    pub async fn requeue_all_running(&self) -> Result<u64, StoreError> {
-        let done = sqlx::query(
-            "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_at = NULL \
-             WHERE status = 'running'",
+    /// Takes back running jobs whose process is gone: every running job (`Orphans::All`,
+    /// a single-host store at start-up, where they belong to a previous instance that
+    /// died) or those whose lease has expired. Each counts a crash; a job at
+    /// [`MAX_CRASHES`] is failed with code `crashed`, the others are requeued to resume
+    /// from their last snapshot.
+    pub async fn recover_running(&self, which: Orphans) -> Result<Recovered, StoreError> {
+        let now = now_ms();
+        let expired_before = match which {
+            Orphans::All => i64::MAX,
+            Orphans::LeaseExpired => now,
+        };
+        let error = to_json(&JobError {
+            code: "crashed".into(),
+            message: format!(
+                "the process running this job died {MAX_CRASHES} times while it ran; \
+                 it is not retried again"
+            ),
+            step: None,
+            particle: None,
+        })?;
+        let mut tx = self.pool.begin().await?;
+        let failed = sqlx::query(
+            "UPDATE jobs SET status = 'failed', crashes = crashes + 1, error = ?, \
+                 finished_at = ?, lease_owner = NULL, lease_expires_at = NULL \
+             WHERE status = 'running' AND COALESCE(lease_expires_at, 0) < ? \
+               AND crashes + 1 >= ?",
         )
-        .execute(&self.pool)
-        .await?;
-        Ok(done.rows_affected())
+        .bind(&error)
+        .bind(now)
+        .bind(expired_before)
+        .bind(MAX_CRASHES)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        let requeued = sqlx::query(
+            "UPDATE jobs SET status = 'queued', crashes = crashes + 1, \
+                 lease_owner = NULL, lease_expires_at = NULL \
+             WHERE status = 'running' AND COALESCE(lease_expires_at, 0) < ?",
+        )
+        .bind(expired_before)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        tx.commit().await?;
+        Ok(Recovered { requeued, failed })
     }
 
     /// Cancels a queued job at once (it never starts), or marks a running one for its

@@ -10,6 +10,7 @@
 
 mod jobs;
 pub mod models;
+mod tokens;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -18,10 +19,12 @@ use std::time::Duration;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::SqlitePool;
 
+pub use jobs::MAX_CRASHES;
 pub use models::{
-    CancelState, Counts, Cursor, Deleted, Ending, Job, JobError, JobPage, JobStatus, Lease,
-    ListQuery, Snapshot,
+    CancelState, Counts, Created, Cursor, Deleted, Ending, Job, JobError, JobPage, JobStatus,
+    Lease, ListQuery, Orphans, Recovered, Snapshot, Usage,
 };
+pub use tokens::{Token, TokenRecord};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {

@@ -99,6 +99,10 @@ pub struct Job {
     pub attempts: i64,
     pub lease_owner: Option<String>,
     pub lease_expires_at: Option<i64>,
+    /// The token that submitted it; `None` on a server without tokens.
+    pub owner: Option<String>,
+    /// Times its process died while it ran (see `MAX_CRASHES`).
+    pub crashes: i64,
 }
 
 #[derive(Debug, sqlx::FromRow)]
@@ -117,6 +121,8 @@ pub(super) struct JobRow {
     pub attempts: i64,
     pub lease_owner: Option<String>,
     pub lease_expires_at: Option<i64>,
+    pub owner: Option<String>,
+    pub crashes: i64,
 }
 
 fn json<T: serde::de::DeserializeOwned>(column: &str, text: &str) -> Result<T, StoreError> {
@@ -149,6 +155,8 @@ impl TryFrom<JobRow> for Job {
             attempts: r.attempts,
             lease_owner: r.lease_owner,
             lease_expires_at: r.lease_expires_at,
+            owner: r.owner,
+            crashes: r.crashes,
         })
     }
 }
@@ -228,6 +236,8 @@ pub struct JobPage {
 #[derive(Debug, Clone, Default)]
 pub struct ListQuery {
     pub status: Option<JobStatus>,
+    /// Only the jobs of this owner (`Some(None)`: those without one); `None`: all jobs.
+    pub owner: Option<Option<String>>,
     pub limit: u32,
     /// An opaque cursor from an earlier page.
     pub cursor: Option<Cursor>,
@@ -257,6 +267,42 @@ impl Cursor {
 pub struct Counts {
     pub queued: i64,
     pub running: i64,
+}
+
+/// What `create_job_within` did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Created {
+    Job(Box<Job>),
+    /// The queue as a whole is full.
+    QueueFull,
+    /// The owner has as many jobs queued as its quota allows.
+    OwnerQueueFull,
+}
+
+/// What one owner holds, for quotas and `/v1/limits`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Usage {
+    pub jobs_queued: i64,
+    pub jobs_running: i64,
+    /// Bytes of the owner's jobs' snapshots.
+    pub bytes: i64,
+}
+
+/// Which running jobs [`super::Store::recover_running`] takes back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Orphans {
+    /// Every running job: at the start of the one server of a single-host store.
+    All,
+    /// Those whose lease has expired: their host stopped renewing it.
+    LeaseExpired,
+}
+
+/// What `recover_running` did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Recovered {
+    pub requeued: u64,
+    /// Failed with code `crashed`.
+    pub failed: u64,
 }
 
 /// How a job ends, as the worker reports it.

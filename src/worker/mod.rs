@@ -23,7 +23,7 @@ use tokio::sync::Notify;
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 
-use crate::driver::{self, Observer, Outcome, RunError, Start};
+use crate::driver::{self, Budget, Observer, Outcome, RunError, Start};
 use crate::spec::RunConfig;
 use crate::store::{CancelState, Deleted, Job, JobStatus, Store, StoreError};
 
@@ -32,14 +32,15 @@ pub use events::{EventHub, JobEvent, StatusEvent};
 /// How a job is run. The service uses [`DriverRunner`]; tests put in fakes that emit
 /// events without physics.
 pub trait JobRunner: Send + Sync + 'static {
-    /// Runs `config` in `dir` from `start`, reporting to `observer`. Called on a blocking
-    /// thread, inside the worker's rayon pool.
+    /// Runs `config` in `dir` from `start` within `budget`, reporting to `observer`.
+    /// Called on a blocking thread, inside the worker's rayon pool.
     fn run(
         &self,
         config: &RunConfig,
         dir: &Path,
         start: Start,
         observer: &mut dyn Observer,
+        budget: &Budget,
     ) -> Result<Outcome, RunError>;
 }
 
@@ -54,8 +55,9 @@ impl JobRunner for DriverRunner {
         dir: &Path,
         start: Start,
         observer: &mut dyn Observer,
+        budget: &Budget,
     ) -> Result<Outcome, RunError> {
-        driver::run(config, dir, start, observer)
+        driver::run_bounded(config, dir, start, observer, budget)
     }
 }
 
@@ -70,6 +72,10 @@ pub struct WorkerConfig {
     pub jobs_dir: PathBuf,
     /// How long a claim lasts unless renewed (renewed with progress, several times a lease).
     pub lease: Duration,
+    /// What each job may spend.
+    pub budget: Budget,
+    /// Jobs of one token that run at once; its other jobs wait in the queue.
+    pub max_running_per_owner: u32,
 }
 
 impl WorkerConfig {
@@ -79,9 +85,14 @@ impl WorkerConfig {
             threads: threads.max(1),
             jobs_dir,
             lease: Duration::from_secs(30),
+            budget: Budget::UNLIMITED,
+            max_running_per_owner: u32::MAX,
         }
     }
 }
+
+/// How often a worker looks for running jobs whose lease expired (their host is gone).
+const RECOVER_EVERY: Duration = Duration::from_secs(5);
 
 /// Why a running job should stop (stored in its flag).
 const RUN: u8 = 0;
@@ -178,12 +189,17 @@ impl WorkerHandle {
         self.inner.config.jobs_dir.join(id)
     }
 
-    /// Queues `config` and wakes a worker.
-    pub async fn submit(&self, config: &RunConfig) -> Result<Job, StoreError> {
-        let job = self.inner.store.create_job(config).await?;
+    /// Queues `config` for the token `owner` and wakes a worker.
+    pub async fn submit(&self, config: &RunConfig, owner: Option<&str>) -> Result<Job, StoreError> {
+        let job = self.inner.store.create_job(config, owner).await?;
+        self.queued(&job, config);
+        Ok(job)
+    }
+
+    /// Wakes a worker for `job`, queued by the caller in the store.
+    pub fn queued(&self, job: &Job, config: &RunConfig) {
         tracing::info!(id = %job.id, scene = %config.scene, "job queued");
         self.inner.notify.notify_one();
-        Ok(job)
     }
 
     /// Cancels a queued job, or asks a running one to stop (it ends `cancelled` after
@@ -248,15 +264,31 @@ impl WorkerHandle {
 }
 
 async fn worker_loop(inner: Arc<Inner>, pool: Arc<rayon::ThreadPool>) {
+    let mut last_recovery: Option<std::time::Instant> = None;
     loop {
         if inner.shutdown.is_cancelled() {
             break;
         }
-        match inner
-            .store
-            .claim_next(&inner.instance, inner.config.lease)
-            .await
-        {
+        if last_recovery.is_none_or(|at| at.elapsed() >= RECOVER_EVERY) {
+            last_recovery = Some(std::time::Instant::now());
+            match inner
+                .store
+                .recover_running(crate::store::Orphans::LeaseExpired)
+                .await
+            {
+                Ok(r) if r.requeued + r.failed > 0 => {
+                    tracing::warn!(r.requeued, r.failed, "took back jobs whose lease expired")
+                }
+                Ok(_) => {}
+                Err(e) => tracing::error!(error = %e, "recovering expired leases"),
+            }
+        }
+        let claim = inner.store.claim_next(
+            &inner.instance,
+            inner.config.lease,
+            inner.config.max_running_per_owner,
+        );
+        match claim.await {
             Ok(Some(job)) => run::run_job(&inner, &pool, job).await,
             Ok(None) => {
                 // A submit wakes us; the poll catches jobs requeued by other means.

@@ -85,9 +85,10 @@ async fn run_job_inner(inner: &Arc<Inner>, pool: &Arc<rayon::ThreadPool>, job: J
     let config = job.spec.clone();
     let run_dir = dir.clone();
     let span = tracing::Span::current();
+    let budget = inner.config.budget;
     let handle = tokio::task::spawn_blocking(move || {
         let _entered = span.enter();
-        pool.install(|| runner.run(&config, &run_dir, start, &mut observer))
+        pool.install(|| runner.run(&config, &run_dir, start, &mut observer, &budget))
     });
 
     let mut recorder = Recorder::new(inner, &id, &stop);
@@ -120,21 +121,18 @@ async fn run_job_inner(inner: &Arc<Inner>, pool: &Arc<rayon::ThreadPool>, job: J
                 publish_status(inner, &id, JobStatus::Queued, None);
             }
         },
+        Ok(Err(e)) if is_transient(&e) && job.attempts < MAX_ATTEMPTS => {
+            // Out of file descriptors or the like: the fault is the host's, not the
+            // job's. It resumes from its last snapshot once a worker takes it again.
+            tracing::warn!(error = %e, "transient failure; requeued to resume");
+            tokio::time::sleep(TRANSIENT_BACKOFF).await;
+            if let Err(e) = inner.store.requeue(&id, &inner.instance).await {
+                tracing::error!(error = %e, "requeueing after a transient failure");
+            }
+            publish_status(inner, &id, JobStatus::Queued, None);
+        }
         Ok(Err(e)) => {
-            let error = match e {
-                RunError::Engine(e) => JobError {
-                    code: "engine".into(),
-                    message: e.message.clone(),
-                    step: Some(e.step),
-                    particle: e.particle,
-                },
-                other => JobError {
-                    code: "run".into(),
-                    message: other.to_string(),
-                    step: None,
-                    particle: None,
-                },
-            };
+            let error = job_error(e);
             end(inner, &id, Ending::Failed { error }).await;
         }
         Err(join) => {
@@ -156,6 +154,64 @@ async fn run_job_inner(inner: &Arc<Inner>, pool: &Arc<rayon::ThreadPool>, job: J
         }
     }
     inner.running().remove(&id);
+}
+
+/// A job that failed transiently this many times (claims, in all) fails for good.
+const MAX_ATTEMPTS: i64 = 10;
+/// Pause before a transiently failed job goes back to the queue.
+const TRANSIENT_BACKOFF: Duration = Duration::from_secs(1);
+
+/// `EMFILE` and `ENFILE`: the process or the system is out of file descriptors.
+const EMFILE: i32 = 24;
+const ENFILE: i32 = 23;
+
+/// The OS error under a run's file error, if it is one.
+fn os_error(e: &RunError) -> Option<&std::io::Error> {
+    match e {
+        RunError::Io(crate::io::snapshot::IoError::Fs { source, .. }) => Some(source),
+        _ => None,
+    }
+}
+
+/// Whether a failed run may succeed if tried again as it is.
+fn is_transient(e: &RunError) -> bool {
+    os_error(e).is_some_and(|io| {
+        matches!(io.raw_os_error(), Some(EMFILE | ENFILE))
+            || matches!(
+                io.kind(),
+                std::io::ErrorKind::Interrupted | std::io::ErrorKind::WouldBlock
+            )
+    })
+}
+
+/// Why a run failed, as the job's `error`.
+fn job_error(e: RunError) -> JobError {
+    let plain = |code: &str, message: String| JobError {
+        code: code.into(),
+        message,
+        step: None,
+        particle: None,
+    };
+    let full = os_error(&e).is_some_and(|io| {
+        matches!(
+            io.kind(),
+            std::io::ErrorKind::StorageFull | std::io::ErrorKind::QuotaExceeded
+        )
+    });
+    match e {
+        RunError::Engine(e) => JobError {
+            code: "engine".into(),
+            message: e.message.clone(),
+            step: Some(e.step),
+            particle: e.particle,
+        },
+        RunError::Budget(b) => plain("budget_exceeded", b.to_string()),
+        other if full => plain(
+            "disk_full",
+            format!("the disk is full; snapshots written so far are kept ({other})"),
+        ),
+        other => plain("run", other.to_string()),
+    }
 }
 
 /// Makes the job's folder ready and says where the run starts. A job claimed before
@@ -374,5 +430,40 @@ impl<'a> Recorder<'a> {
         if let Err(e) = self.inner.store.add_diagnostics(self.id, &rows).await {
             tracing::error!(error = %e, rows = rows.len(), "recording diagnostics");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::driver::BudgetExceeded;
+    use crate::io::snapshot::IoError;
+
+    fn fs(source: std::io::Error) -> RunError {
+        RunError::Io(IoError::Fs {
+            path: "jobs/x/snapshot_0003.h5".into(),
+            source,
+        })
+    }
+
+    #[test]
+    fn out_of_descriptors_is_retried_a_full_disk_and_a_budget_are_not() {
+        let emfile = fs(std::io::Error::from_raw_os_error(EMFILE));
+        assert!(is_transient(&emfile));
+        assert!(is_transient(&fs(std::io::Error::from_raw_os_error(ENFILE))));
+        let full = fs(std::io::Error::from(std::io::ErrorKind::StorageFull));
+        assert!(!is_transient(&full));
+        assert_eq!(job_error(full).code, "disk_full");
+        let budget = RunError::Budget(BudgetExceeded {
+            what: "wall_s",
+            limit: 10.0,
+            used: 10.5,
+        });
+        assert!(!is_transient(&budget));
+        let e = job_error(budget);
+        assert_eq!(e.code, "budget_exceeded");
+        assert!(e.message.contains("wall_s"), "{}", e.message);
+        let denied = fs(std::io::Error::from(std::io::ErrorKind::PermissionDenied));
+        assert_eq!(job_error(denied).code, "run");
     }
 }
