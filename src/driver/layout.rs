@@ -6,7 +6,10 @@
 //! (`Accelerations`, `InternalEnergyRates`, `VelocityDivergences`, `GradHTerms`, and for
 //! MHD `MagneticFluxDensityRates`, `DivergenceCleaningRates`, `MagneticDivergences`,
 //! `ResistivityParameters`, and with block timesteps `TimeSteps`).
-//! `DivergenceCleaningScalars` holds the evolved variable psi / c_h.
+//! `DivergenceCleaningScalars` holds the evolved variable psi / c_h. `InternalEnergyRates`
+//! is the du/dt the engine kicks u with: all of it with block timesteps, and with global
+//! ones its non-adiabatic part (heating and conductivity), the adiabatic part being taken
+//! along each particle's adiabat in the drift (`engine::sim`).
 
 use crate::engine::state::ParticleState;
 use crate::io::snapshot::{Column, ColumnData};

@@ -5,6 +5,9 @@ pub trait Eos: Copy + Send + Sync + 'static {
     const EVOLVES_U: bool;
     fn pressure(&self, rho: f64, u: f64) -> f64;
     fn sound_speed(&self, rho: f64, u: f64) -> f64;
+    /// u(rho_new) / u(rho_old) along an adiabat (at fixed entropy), for a density ratio
+    /// rho_new / rho_old: the solution of du/dt = (P / rho^2) d rho/dt.
+    fn adiabat(&self, rho_ratio: f64) -> f64;
 }
 
 /// Ideal gas: P = (gamma - 1) rho u, c_s = sqrt(gamma P / rho).
@@ -25,6 +28,12 @@ impl Eos for Adiabatic {
     fn sound_speed(&self, _rho: f64, u: f64) -> f64 {
         (self.gamma * (self.gamma - 1.0) * u).max(0.0).sqrt()
     }
+
+    /// u ~ rho^(gamma - 1) at fixed entropy.
+    #[inline(always)]
+    fn adiabat(&self, rho_ratio: f64) -> f64 {
+        rho_ratio.powf(self.gamma - 1.0)
+    }
 }
 
 /// Isothermal: P = c_s^2 rho; u is carried but not evolved.
@@ -44,5 +53,11 @@ impl Eos for Isothermal {
     #[inline(always)]
     fn sound_speed(&self, _rho: f64, _u: f64) -> f64 {
         self.cs
+    }
+
+    /// u is not evolved.
+    #[inline(always)]
+    fn adiabat(&self, _rho_ratio: f64) -> f64 {
+        1.0
     }
 }

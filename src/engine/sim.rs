@@ -10,6 +10,20 @@
 //! Courant condition with the pair signal speed and the force condition
 //! (Ph18 eqs. 71-73): dt = min_a min(C_cour h_a / v_sig,a, C_force sqrt(h_a / |a_a|)).
 //!
+//! With global steps an adiabatic gas's u follows its adiabat through each drift: the
+//! kicks carry only the non-adiabatic part of du/dt (viscous and resistive heating,
+//! conductivity), du/dt + (P / rho) div v, and after the density pass u (predicted and
+//! half-step) is scaled by (rho_new / rho_old)^(gamma - 1), the exact solution of the
+//! SPH energy equation's P dV term, du/dt = -(P / rho) div v = (P / rho^2) d rho/dt
+//! (Price 2012 eqs. 35-36). Kicked with the whole du/dt, as Phantom does, u at the end of
+//! a drift is not the u of the density there: the pair of kicks takes the P dV work at
+//! the predicted velocities (v_1/2 + a dt/2), not at the drift's v_1/2, and the linearised
+//! step then amplifies every oscillation of the lattice by 1 + O((omega dt)^4) a step.
+//! A lattice's fastest modes (4 spacings in 1D) grew so from round-off to the wave's
+//! amplitude in 60 periods at Courant 0.3, at any Courant factor only later. Along the
+//! adiabat a dissipationless flow keeps its entropy exactly, its forces depend on
+//! positions alone, and the leapfrog is symplectic again. BENCHMARKS.md, "Issue 25".
+//!
 //! With `timestepping: "block"` each particle steps at its own limit instead, on the
 //! power-of-two grid of `block` (with the Saitoh & Makino 2009 limiter and the wake-up of
 //! Durier & Dalla Vecchia 2012). `Engine::step_block` orders the phases of a base step:
@@ -130,6 +144,9 @@ pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD
     acc: Vec<[f64; D]>,
     v_half: Vec<[f64; D]>,
     u_half: Vec<f64>,
+    /// Global steps: each particle's density at the step's start, the old end of the
+    /// ratio along which u follows its adiabat (scratch).
+    rho_start: Vec<f64>,
     dens: Vec<DensityState>,
     fin: Vec<ForceIn<D>>,
     fout: Vec<ForceOut<D>>,
@@ -181,7 +198,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         if params.sort_every > 0 {
             e.sort_in_memory();
         }
-        e.evaluate(|_| 0.0)?;
+        e.evaluate(|_| 0.0, false)?;
         e.clock.dt_next = e.timestep();
         if params.block {
             let mut blocks = Blocks::new(vec![0.0; e.len()]);
@@ -280,6 +297,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             v,
             u: p.u.clone(),
             u_half: p.u.clone(),
+            rho_start: vec![0.0; n],
             h: p.h.clone(),
             alpha: vec![0.0; n],
             acc: vec![[0.0; D]; n],
@@ -336,8 +354,13 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
 
     /// Density, switches, equation of state and forces of the active particles at the
     /// current positions, `dt(i)` being the step particle i just completed (0 at the
-    /// start).
-    fn evaluate(&mut self, dt: impl Fn(usize) -> f64 + Sync) -> Result<(), EngineError> {
+    /// start); with `drifted` (global steps after a drift) u first follows its adiabat
+    /// from `rho_start` to the new density.
+    fn evaluate(
+        &mut self,
+        dt: impl Fn(usize) -> f64 + Sync,
+        drifted: bool,
+    ) -> Result<(), EngineError> {
         // Refitted between sorts: the partition of a build was 3 % of a 3D Sod run and
         // 7 % of a Sedov run with block steps, which re-walk few particles a base step.
         let built =
@@ -389,6 +412,9 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                     .start(&self.tree, &self.x, &self.h, self.list_reach());
             }
         }
+        if drifted {
+            self.follow_adiabats();
+        }
         self.prepare_forces(dt);
         let diss = self.params.dissipation;
         let mhd = MhdPass {
@@ -424,7 +450,49 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 .zip(&self.fout)
                 .for_each(|(a, f)| *a = f.a);
         }
+        if !block {
+            self.keep_non_adiabatic_rate();
+        }
         Ok(())
+    }
+
+    /// u and u_half of every particle not held fixed times u(rho) / u(rho_start) along
+    /// the adiabat (global steps, after the density pass): the P dV work of the drift.
+    fn follow_adiabats(&mut self) {
+        if !E::EVOLVES_U {
+            return;
+        }
+        let (eos, fixed, dens, rho_start) = (self.eos, &self.fixed, &self.dens, &self.rho_start);
+        self.u
+            .par_iter_mut()
+            .zip(self.u_half.par_iter_mut())
+            .enumerate()
+            .filter(|(i, _)| !fixed[*i])
+            .for_each(|(i, (u, uh))| {
+                let ratio = eos.adiabat(dens[i].rho / rho_start[i]);
+                *u *= ratio;
+                *uh *= ratio;
+            });
+    }
+
+    /// Global steps: du/dt less its adiabatic part -(P / rho) div v, which the drift's
+    /// `follow_adiabats` takes instead. Both are the same sum over the same pairs at the
+    /// same h (the force pass's m_b P_a / (Omega_a rho_a^2) v_ab . grad W_ab(h_a) and the
+    /// density pass's div v), so what is left is the viscous and resistive heating and
+    /// the conductivity, to round-off.
+    fn keep_non_adiabatic_rate(&mut self) {
+        if !E::EVOLVES_U {
+            return;
+        }
+        let (fixed, dens, fin) = (&self.fixed, &self.dens, &self.fin);
+        self.fout
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(i, _)| !fixed[*i])
+            .for_each(|(i, f)| {
+                let d = &dens[i];
+                f.du_dt += fin[i].pressure / d.rho * d.div_v;
+            });
     }
 
     /// Sorts the particles in memory along the Morton curve (`order`): every per-particle
@@ -447,6 +515,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             &mut self.h,
             &mut self.alpha,
             &mut self.u_half,
+            &mut self.rho_start,
             &mut self.dt_own,
         ];
         let mut vectors = [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half];
@@ -746,7 +815,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 s.rho *= (-growth).exp();
             });
         let n_active = self.active.par_iter().filter(|&&a| a).count();
-        self.evaluate(|i| 2.0 * blocks.half(i))?;
+        self.evaluate(|i| 2.0 * blocks.half(i), false)?;
         self.final_kick(|i| blocks.half(i));
         b.advance(next, n_active);
         self.clock.t = b.time(next);
@@ -886,8 +955,12 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> Simul
             return Err(self.error(None, format!("timestep {dt:e} is not positive and finite")));
         }
         let half = 0.5 * dt;
+        self.rho_start
+            .par_iter_mut()
+            .zip(&self.dens)
+            .for_each(|(r, d)| *r = d.rho);
         self.kick_and_drift(dt, |_| Some(half), |_| half);
-        self.evaluate(|_| dt)?;
+        self.evaluate(|_| dt, true)?;
         self.final_kick(|_| half);
         self.clock.t = if last { t_target } else { self.clock.t + dt };
         self.clock.step += 1;

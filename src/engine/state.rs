@@ -51,6 +51,8 @@ pub struct ParticleState {
     pub omega: Vec<f64>,
     pub div_v: Vec<f64>,
     pub a: Vec<[f64; 3]>,
+    /// The rate u is kicked with: du/dt with block steps, its non-adiabatic part with
+    /// global ones (`sim`'s module documentation).
     pub du_dt: Vec<f64>,
     /// MHD only: dB/dt and d(psi/c_h)/dt of the last force pass, and div B there.
     pub db_dt: Vec<[f64; 3]>,

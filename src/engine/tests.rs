@@ -168,9 +168,17 @@ fn pressure_force_and_work_of_sine_fields_match_the_analytic_values() {
             s.a[i][0]
         );
         assert!(s.a[i][1].abs() < 1e-12 && s.a[i][2].abs() < 1e-12);
+        // With global steps the P dV work is taken along the adiabat, -(P / rho) div v
+        // from the density pass, and the force pass's own sum of it is subtracted from
+        // the rate u is kicked with: the two agree to round-off, leaving no heating.
+        let du_adiabatic = -s.pressure[i] / s.rho[i] * s.div_v[i];
         assert!(
-            (s.du_dt[i] - du_want).abs() < 1e-3 * amp_v * k,
-            "du {} vs {du_want}",
+            (du_adiabatic - du_want).abs() < 1e-3 * amp_v * k,
+            "du {du_adiabatic} vs {du_want}"
+        );
+        assert!(
+            s.du_dt[i].abs() < 1e-12 * amp_v * k,
+            "non-adiabatic du/dt {} without dissipation",
             s.du_dt[i]
         );
     }
