@@ -311,12 +311,11 @@ fn gresho_vortex_conserves_momentum_and_in_open_space_angular_momentum() {
         &["resolution=32", "t_end=0.2", "params.periodic=0"],
     ));
     println!(
-        "gresho res 32 t=0.2: velocity L1 {:.3e}, momentum {:.2e}, angular momentum {:.2e} \
-         (periodic: pairs across the boundary exert a torque); in open space: angular \
-         momentum {:.2e}, momentum {:.2e}, velocity L1 {:.3e}",
+        "gresho res 32 t=0.2: velocity L1 {:.3e}, momentum {:.2e}, angular momentum left \
+         out ({}); in open space: angular momentum {:.2e}, momentum {:.2e}, velocity L1 {:.3e}",
         s.errors["velocity_l1"],
         s.conservation["momentum"],
-        s.conservation["angular_momentum"],
+        s.not_conserved["angular_momentum"],
         open.conservation["angular_momentum"],
         open.conservation["momentum"],
         open.errors["velocity_l1"]

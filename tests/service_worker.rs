@@ -111,6 +111,7 @@ impl FakeRunner {
             t_end: config.t_end,
             errors: BTreeMap::from([("density_l1".to_string(), 0.01)]),
             conservation: BTreeMap::new(),
+            not_conserved: BTreeMap::new(),
         }))
     }
 }

@@ -5,6 +5,7 @@
 //! The CLI (`spmhd run`) and the service's workers both run jobs through [`run`]; the
 //! caller chooses the rayon pool (`pool.install(|| run(..))`).
 
+mod conservation;
 mod layout;
 pub mod progress;
 mod restart;
@@ -88,8 +89,14 @@ pub struct Summary {
     pub t_end: f64,
     /// Errors against the scene's reference solution, e.g. `density_l1`.
     pub errors: BTreeMap<String, f64>,
-    /// Relative drifts, e.g. `energy`, `momentum`, `angular_momentum`.
+    /// Relative drifts of what the run's geometry conserves: `energy` always, `momentum`
+    /// without walls, `angular_momentum` over the components whose plane is open
+    /// (`conservation`).
     pub conservation: BTreeMap<String, f64>,
+    /// What `conservation` leaves out (`momentum`, `angular_momentum` or one component of
+    /// it, as `angular_momentum.z`), each with the reason its geometry does not conserve it.
+    #[serde(default)]
+    pub not_conserved: BTreeMap<String, String>,
 }
 
 /// What a run reports as it goes.
@@ -369,19 +376,6 @@ fn write_snapshot(
     Ok(())
 }
 
-/// Relative drift of a conserved vector, against the scale sum m |w| of its terms.
-fn drift(now: [f64; 3], then: [f64; 3], scale: f64) -> f64 {
-    let d: f64 = (0..3)
-        .map(|k| (now[k] - then[k]).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    if scale > 0.0 {
-        d / scale
-    } else {
-        d
-    }
-}
-
 fn summarise(
     config: &RunConfig,
     scene: &dyn Scene,
@@ -391,29 +385,7 @@ fn summarise(
     let clock = run.sim.clock();
     let state = run.sim.state();
     let now: Totals = run.sim.totals();
-    let e0 = run.initial.e_kin + run.initial.e_int + run.initial.e_mag;
-    let e1 = now.e_kin + now.e_int + now.e_mag;
-    let (mut p_scale, mut l_scale) = (0.0, 0.0);
-    for i in 0..state.len() {
-        let speed = state.v[i].iter().map(|c| c * c).sum::<f64>().sqrt();
-        let r = state.x[i].iter().map(|c| c * c).sum::<f64>().sqrt();
-        p_scale += state.m[i] * speed;
-        l_scale += state.m[i] * speed * r;
-    }
-    let conservation = BTreeMap::from([
-        (
-            "energy".to_string(),
-            (e1 - e0).abs() / e0.abs().max(f64::MIN_POSITIVE),
-        ),
-        (
-            "momentum".to_string(),
-            drift(now.momentum, run.initial.momentum, p_scale),
-        ),
-        (
-            "angular_momentum".to_string(),
-            drift(now.angular_momentum, run.initial.angular_momentum, l_scale),
-        ),
-    ]);
+    let c = conservation::measure(config.dim, &run.domain, &run.initial, &now, &state);
     Summary {
         scene: config.scene.clone(),
         dim: config.dim,
@@ -423,6 +395,7 @@ fn summarise(
         wall_s,
         t_end: clock.t,
         errors: scene.errors(config, clock.t, &state),
-        conservation,
+        conservation: c.drifts,
+        not_conserved: c.left_out,
     }
 }

@@ -1,0 +1,234 @@
+//! `summary.json`'s conservation block: the relative drift of each quantity that the
+//! run's geometry conserves, and for each one it does not, the reason it is left out.
+//!
+//! - `energy`: |E - E0| / |E0| with E = e_kin + e_int + e_mag, always (fixed particles do
+//!   no work, and periodic images exchange none).
+//! - `momentum`: |P - P0| / sum_i m_i |v_i|, where no particle is held fixed: pair forces
+//!   are antisymmetric and periodic and open axes are both invariant under translation.
+//!   Walls of fixed particles take up momentum, so runs with walls leave it out.
+//! - `angular_momentum`: |L - L0| / sum_i m_i |v_i| |x_i| over the components L_k whose
+//!   plane (the two other axes) lies in the run's dimensions with both axes open and no
+//!   walls: a periodic box is not invariant under rotation (pairs across its faces exert
+//!   a torque), and a 1D run has no rotation at all.
+//!
+//! **Depends on**: `engine::state` (totals, domain, the final state). **Never touches**:
+//! files.
+
+use std::collections::BTreeMap;
+
+use crate::engine::state::{Domain, ParticleState, Totals};
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// What the block holds: drifts of the conserved quantities, reasons for the others.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Conservation {
+    pub drifts: BTreeMap<String, f64>,
+    pub left_out: BTreeMap<String, String>,
+}
+
+/// The block for a run of `dim` dimensions in `domain`, from its initial totals, its
+/// final totals and its final state.
+pub fn measure(
+    dim: u8,
+    domain: &Domain,
+    initial: &Totals,
+    now: &Totals,
+    state: &ParticleState,
+) -> Conservation {
+    let mut c = Conservation::default();
+    let e0 = initial.e_kin + initial.e_int + initial.e_mag;
+    let e1 = now.e_kin + now.e_int + now.e_mag;
+    c.drifts.insert(
+        "energy".to_string(),
+        (e1 - e0).abs() / e0.abs().max(f64::MIN_POSITIVE),
+    );
+    let (p_scale, l_scale) = scales(state);
+    let walls = state.fixed.iter().any(|&f| f);
+    if walls {
+        c.left_out.insert(
+            "momentum".to_string(),
+            "walls of fixed particles exert forces on the fluid and take up its momentum"
+                .to_string(),
+        );
+    } else {
+        let all = [0, 1, 2];
+        c.drifts.insert(
+            "momentum".to_string(),
+            drift(&now.momentum, &initial.momentum, &all, p_scale),
+        );
+    }
+    let mut kept = Vec::new();
+    for k in 0..3 {
+        match rotation_breaker(dim, domain, walls, k) {
+            None => kept.push(k),
+            Some(reason) => {
+                c.left_out
+                    .insert(format!("angular_momentum.{}", AXES[k]), reason);
+            }
+        }
+    }
+    if kept.is_empty() {
+        // One entry for the whole vector when no component is kept.
+        let reasons: Vec<String> = (0..3)
+            .filter_map(|k| c.left_out.remove(&format!("angular_momentum.{}", AXES[k])))
+            .collect();
+        let mut unique = reasons.clone();
+        unique.dedup();
+        c.left_out
+            .insert("angular_momentum".to_string(), unique.join("; "));
+    } else {
+        c.drifts.insert(
+            "angular_momentum".to_string(),
+            drift(
+                &now.angular_momentum,
+                &initial.angular_momentum,
+                &kept,
+                l_scale,
+            ),
+        );
+    }
+    c
+}
+
+/// Why L_k (rotation in the plane of the two other axes) is not conserved, if it is not.
+fn rotation_breaker(dim: u8, domain: &Domain, walls: bool, k: usize) -> Option<String> {
+    let plane = [(k + 1) % 3, (k + 2) % 3];
+    if dim == 1 {
+        return Some("a 1D run has no rotation".to_string());
+    }
+    if plane.iter().any(|&a| a >= dim as usize) {
+        return Some(format!(
+            "its plane ({}{}) leaves the run's {dim} dimensions",
+            AXES[plane[0].min(plane[1])],
+            AXES[plane[0].max(plane[1])]
+        ));
+    }
+    if walls {
+        return Some("walls of fixed particles exert torques on the fluid".to_string());
+    }
+    let periodic: Vec<&str> = plane
+        .iter()
+        .filter(|&&a| domain.periodic[a])
+        .map(|&a| AXES[a])
+        .collect();
+    if !periodic.is_empty() {
+        return Some(format!(
+            "periodic along {}: a periodic box is not invariant under rotation",
+            periodic.join(", ")
+        ));
+    }
+    None
+}
+
+/// sum_i m_i |v_i| and sum_i m_i |v_i| |x_i|: the scales of momentum and angular
+/// momentum that their drifts are relative to.
+fn scales(state: &ParticleState) -> (f64, f64) {
+    let (mut p, mut l) = (0.0, 0.0);
+    for i in 0..state.len() {
+        let speed = state.v[i].iter().map(|c| c * c).sum::<f64>().sqrt();
+        let r = state.x[i].iter().map(|c| c * c).sum::<f64>().sqrt();
+        p += state.m[i] * speed;
+        l += state.m[i] * speed * r;
+    }
+    (p, l)
+}
+
+/// |now - then| over the components `axes`, relative to `scale` (absolute if it is 0).
+fn drift(now: &[f64; 3], then: &[f64; 3], axes: &[usize], scale: f64) -> f64 {
+    let d = axes
+        .iter()
+        .map(|&k| (now[k] - then[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    if scale > 0.0 {
+        d / scale
+    } else {
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn domain(periodic: [bool; 3]) -> Domain {
+        Domain {
+            lo: [-0.5; 3],
+            hi: [0.5; 3],
+            periodic,
+        }
+    }
+
+    /// Two particles; the second held fixed if `wall`.
+    fn state(wall: bool) -> ParticleState {
+        ParticleState {
+            x: vec![[0.1, 0.2, 0.0], [-0.3, 0.1, 0.0]],
+            v: vec![[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+            m: vec![1.0, 1.0],
+            fixed: vec![false, wall],
+            ..Default::default()
+        }
+    }
+
+    fn totals(p: [f64; 3], l: [f64; 3]) -> Totals {
+        Totals {
+            e_kin: 1.0,
+            e_int: 1.0,
+            e_mag: 0.0,
+            momentum: p,
+            angular_momentum: l,
+        }
+    }
+
+    #[test]
+    fn a_periodic_box_keeps_momentum_and_leaves_angular_momentum_out() {
+        let (t0, t1) = (
+            totals([0.0; 3], [0.0; 3]),
+            totals([1e-3, 0.0, 0.0], [0.5; 3]),
+        );
+        let c = measure(2, &domain([true, true, false]), &t0, &t1, &state(false));
+        assert_eq!(c.drifts["momentum"], 1e-3);
+        assert!(!c.drifts.contains_key("angular_momentum"));
+        let why = &c.left_out["angular_momentum"];
+        assert!(why.contains("periodic along x, y"), "{why}");
+    }
+
+    #[test]
+    fn open_space_keeps_the_angular_momentum_of_the_runs_plane_only() {
+        // 2D, open: L_z kept; L_x and L_y (planes through z) are not the run's.
+        let (t0, t1) = (
+            totals([0.0; 3], [0.0; 3]),
+            totals([0.0; 3], [7.0, 7.0, 0.002]),
+        );
+        let c = measure(2, &domain([false; 3]), &t0, &t1, &state(false));
+        let scale = (0.1f64 * 0.1 + 0.2 * 0.2).sqrt();
+        assert!((c.drifts["angular_momentum"] - 0.002 / scale).abs() < 1e-15);
+        assert!(c.left_out.contains_key("angular_momentum.x"));
+        assert!(c.left_out.contains_key("angular_momentum.y"));
+        assert!(!c.left_out.contains_key("angular_momentum.z"));
+        // 3D, open: all three.
+        let c = measure(3, &domain([false; 3]), &t0, &t1, &state(false));
+        assert!(c.left_out.is_empty(), "{:?}", c.left_out);
+    }
+
+    #[test]
+    fn walls_leave_momentum_and_angular_momentum_out_and_keep_energy() {
+        let (t0, t1) = (
+            totals([0.0; 3], [0.0; 3]),
+            totals([0.99, 0.0, 0.0], [0.0; 3]),
+        );
+        let c = measure(3, &domain([false, true, true]), &t0, &t1, &state(true));
+        assert_eq!(c.drifts.keys().collect::<Vec<_>>(), ["energy"]);
+        assert!(c.left_out["momentum"].contains("walls"));
+        assert!(c.left_out.contains_key("angular_momentum"));
+    }
+
+    #[test]
+    fn a_1d_run_has_no_rotation() {
+        let t = totals([0.0; 3], [0.0; 3]);
+        let c = measure(1, &domain([true, false, false]), &t, &t, &state(false));
+        assert_eq!(c.left_out["angular_momentum"], "a 1D run has no rotation");
+        assert_eq!(c.drifts["momentum"], 0.0);
+    }
+}
