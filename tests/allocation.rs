@@ -60,6 +60,11 @@ struct Allocated {
     growths: u64,
 }
 
+/// The time the steps aim at: far enough that `warm_up + steps` steps never reach it,
+/// and not a run's `t_end` (the scenes refuse one past their references' validity,
+/// which for `sod` and `sedov` comes within 80 steps).
+const TARGET: f64 = 1.0;
+
 /// The allocations of `steps` steps of `scene` after `warm_up` steps, on two threads.
 fn allocated(scene: &str, sets: &[&str], warm_up: u64, steps: u64) -> Allocated {
     let config = runs::config(scene, sets);
@@ -68,12 +73,12 @@ fn allocated(scene: &str, sets: &[&str], warm_up: u64, steps: u64) -> Allocated 
         let mut sim = engine::build(&config, s.setup(&config)).expect("a valid set-up");
         let mut fresh = Vec::with_capacity(steps as usize);
         let mut growths = 0;
-        while sim.clock().step < warm_up + steps && sim.clock().t < config.t_end {
+        while sim.clock().step < warm_up + steps && sim.clock().t < TARGET {
             let before = (
                 ALLOCATIONS.load(Ordering::Relaxed),
                 GROWTHS.load(Ordering::Relaxed),
             );
-            sim.step(config.t_end).expect("a step");
+            sim.step(TARGET).expect("a step");
             if sim.clock().step > warm_up {
                 fresh.push(ALLOCATIONS.load(Ordering::Relaxed) - before.0);
                 growths += GROWTHS.load(Ordering::Relaxed) - before.1;
@@ -92,14 +97,14 @@ fn steps_allocate_nothing_once_the_buffers_have_grown() {
     // Global and block steps, hydro and MHD; 40 steps take each past a re-sort of the
     // particles in memory (every 32 steps).
     for (scene, sets) in [
-        ("sod", &["dim=3", "resolution=16", "t_end=1"][..]),
+        ("sod", &["dim=3", "resolution=16"][..]),
         (
             "sedov",
-            &["dim=3", "resolution=16", "timestepping=block", "t_end=1"][..],
+            &["dim=3", "resolution=16", "timestepping=block"][..],
         ),
         (
             "sedov",
-            &["dim=2", "resolution=32", "timestepping=global", "t_end=1"][..],
+            &["dim=2", "resolution=32", "timestepping=global"][..],
         ),
         ("orszag_tang", &["resolution=32", "t_end=1"][..]),
     ] {

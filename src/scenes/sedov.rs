@@ -117,6 +117,19 @@ impl Scene for SedovBlast {
                 "the injection radius 2 hfact dx holds no particle: hfact must exceed sqrt(dim)/4",
             ));
         }
+        let exact = Sedov::new(config.dim, gamma(config), config.param("energy"), RHO0)
+            .map_err(|e| SpecError::invalid("params.energy", e))?;
+        let t_max = time_to_face(&exact, config.param("energy"));
+        if config.t_end > t_max {
+            return Err(SpecError::invalid(
+                "t_end",
+                format!(
+                    "must be at most {t_max:.4}: later, the exact shock radius exceeds \
+                     {HALF_BOX}, the blast meets its periodic images at the box's faces and \
+                     the point-blast solution no longer applies"
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -262,6 +275,16 @@ fn norm(x: &[f64; 3]) -> f64 {
         .sqrt()
 }
 
+/// Half the periodic box's side: where the blast first reaches a face and meets its images.
+const HALF_BOX: f64 = 0.5;
+
+/// The time at which R(t) = xi0 (E t^2 / rho0)^(1/(d+2)) reaches [`HALF_BOX`]:
+/// t = sqrt(rho0 / E) (R / xi0)^((d+2)/2).
+fn time_to_face(exact: &Sedov, energy: f64) -> f64 {
+    let d = f64::from(exact.dim());
+    (RHO0 / energy).sqrt() * (HALF_BOX / exact.xi0()).powf((d + 2.0) / 2.0)
+}
+
 /// 2 h0 with h0 = hfact dx, the smoothing length of the uniform lattice.
 fn injection_radius(config: &RunConfig) -> f64 {
     2.0 * config.hfact / config.resolution as f64
@@ -287,6 +310,36 @@ mod tests {
         }
         .resolve(&Limits::default())
         .unwrap()
+    }
+
+    #[test]
+    fn a_t_end_after_the_shock_reaches_the_box_face_is_refused_naming_the_limit() {
+        let with_t_end = |dim: u8, t_end: f64| {
+            RunSpec {
+                scene: "sedov".into(),
+                dim: Some(dim),
+                t_end: Some(t_end),
+                ..Default::default()
+            }
+            .resolve(&Limits::default())
+        };
+        for dim in [2, 3] {
+            let exact = Sedov::new(dim, 5.0 / 3.0, 1.0, RHO0).unwrap();
+            let t_max = time_to_face(&exact, 1.0);
+            // The limit is where the exact radius is half the box.
+            assert!(
+                (exact.shock_radius(t_max) - HALF_BOX).abs() < 1e-12,
+                "{dim}D"
+            );
+            assert!(with_t_end(dim, 0.99 * t_max).is_ok(), "{dim}D");
+            let e = with_t_end(dim, 1.01 * t_max).unwrap_err();
+            assert_eq!((e.code, e.field.as_str()), ("invalid_value", "t_end"));
+            assert!(e.message.contains(&format!("{t_max:.4}")), "{}", e.message);
+        }
+        // The issue's case: 2D to t = 1, where R would be 1.0 in a box of half-side 0.5.
+        assert_eq!(with_t_end(2, 1.0).unwrap_err().field, "t_end");
+        // The defaults stay inside (3D: R = 0.458 at t = 0.1).
+        assert!(with_t_end(3, 0.1).is_ok());
     }
 
     #[test]

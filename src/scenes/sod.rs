@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use super::reference::riemann::{self, State};
+use super::reference::riemann::{self, RiemannSolution, State};
 use super::tube::{self, Side};
 use super::{gamma, Param, Scene};
 use crate::engine::state::{InitialConditions, ParticleState};
@@ -42,6 +42,10 @@ const PARAMS: &[Param] = &[
 /// Errors are measured away from the walls, as in the issue: -0.4 < x < 0.4 (and the density
 /// error once more over all fluid particles).
 const MEASURE: f64 = 0.4;
+
+/// Where the fluid meets the walls: the exact solution of the unbounded tube applies to
+/// every fluid particle until the first wave of the fan gets there.
+const FLUID_END: f64 = 0.5;
 
 impl Scene for Sod {
     fn name(&self) -> &'static str {
@@ -97,6 +101,20 @@ impl Scene for Sod {
                 "the Sod reference solution is adiabatic",
             ));
         }
+        let exact = exact_solution(config).map_err(|e| SpecError::invalid("params", e))?;
+        let (slow, fast) = exact.extent();
+        let t_max = FLUID_END / slow.abs().max(fast.abs());
+        if config.t_end > t_max {
+            return Err(SpecError::invalid(
+                "t_end",
+                format!(
+                    "must be at most {t_max:.4}: later, the fastest wave of the exact solution \
+                     (speed {:.4}) has reached a wall at x = +-{FLUID_END} and the unbounded \
+                     tube's solution no longer applies",
+                    slow.abs().max(fast.abs())
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -114,19 +132,10 @@ impl Scene for Sod {
     }
 
     fn errors(&self, config: &RunConfig, t: f64, s: &ParticleState) -> BTreeMap<String, f64> {
-        let left = State {
-            rho: config.param("rho_left"),
-            v: 0.0,
-            p: config.param("p_left"),
-        };
-        let right = State {
-            rho: config.param("rho_right"),
-            v: 0.0,
-            p: config.param("p_right"),
-        };
-        let Ok(exact) = riemann::solve(left, right, gamma(config)) else {
+        let Ok(exact) = exact_solution(config) else {
             return BTreeMap::new();
         };
+        let (left, right) = states(config);
         let (mut n, mut e_rho, mut e_v, mut e_p) = (0usize, 0.0, 0.0, 0.0);
         let (mut n_fluid, mut e_rho_fluid) = (0usize, 0.0);
         for i in 0..s.len() {
@@ -165,9 +174,52 @@ impl Scene for Sod {
     }
 }
 
+/// The initial states left and right of the interface, at rest.
+fn states(config: &RunConfig) -> (State, State) {
+    let side = |rho: &str, p: &str| State {
+        rho: config.param(rho),
+        v: 0.0,
+        p: config.param(p),
+    };
+    (side("rho_left", "p_left"), side("rho_right", "p_right"))
+}
+
+/// The exact Riemann solution of the run's states.
+fn exact_solution(config: &RunConfig) -> Result<RiemannSolution, String> {
+    let (left, right) = states(config);
+    riemann::solve(left, right, gamma(config))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spec::{Limits, RunSpec};
+
+    fn with_t_end(t_end: f64, gamma: f64) -> Result<RunConfig, SpecError> {
+        RunSpec {
+            scene: "sod".into(),
+            t_end: Some(t_end),
+            eos: Some(crate::spec::EosSpec {
+                kind: None,
+                gamma: Some(gamma),
+                cs: None,
+            }),
+            ..Default::default()
+        }
+        .resolve(&Limits::default())
+    }
+
+    #[test]
+    fn a_t_end_after_the_shock_reaches_the_wall_is_refused_naming_the_limit() {
+        // gamma 1.4: the shock runs at 1.7522 (Toro 2009, test 1), the rarefaction's
+        // head at 1.1832, so the shock reaches x = 0.5 at t = 0.2854.
+        assert!(with_t_end(0.28, 1.4).is_ok());
+        let e = with_t_end(0.29, 1.4).unwrap_err();
+        assert_eq!((e.code, e.field.as_str()), ("invalid_value", "t_end"));
+        assert!(e.message.contains("0.2854"), "{}", e.message);
+        // A stiffer gas has a faster shock, and so an earlier limit.
+        assert!(with_t_end(0.28, 5.0 / 3.0).is_err());
+    }
 
     #[test]
     fn the_fluid_density_error_covers_every_fluid_particle_and_no_wall() {

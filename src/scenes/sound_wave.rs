@@ -107,6 +107,18 @@ impl Scene for SoundWave {
                 format!("must lie in (0, 0.1) for a linear wave, got {a}"),
             ));
         }
+        let t_max = NONLINEAR_FRACTION * steepening_time(config);
+        if config.t_end > t_max {
+            return Err(SpecError::invalid(
+                "t_end",
+                format!(
+                    "must be at most {t_max:.4} at amplitude {a}: later, the wave has steepened \
+                     past {NONLINEAR_FRACTION} of the way to a shock (at t = {:.4}) and the \
+                     linear reference no longer applies",
+                    steepening_time(config)
+                ),
+            ));
+        }
         // The close-packed layers alternate (ABAB) along the periodic x.
         lattice::require_even_layers(config)
     }
@@ -184,6 +196,19 @@ impl Scene for SoundWave {
         }
         e
     }
+}
+
+/// The fraction of the steepening time (`steepening_time`) up to which the linear
+/// reference is held to apply: the second harmonic it lacks grows as ~0.36 t / t_s of the
+/// amplitude (3e-4 at t = 1 and A = 1e-4, see `tests/sound_wave.rs`), 3.6 % here.
+pub const NONLINEAR_FRACTION: f64 = 0.1;
+
+/// When the simple wave would break into a shock: each point moves at c_s + (gamma + 1)/2 v
+/// (Landau & Lifshitz, Fluid Mechanics section 101; gamma = 1 for an isothermal gas), so
+/// the profile v = c_s A sin 2 pi x overturns at t_s = 1 / (pi (gamma + 1) c_s A).
+pub fn steepening_time(config: &RunConfig) -> f64 {
+    let a = config.param("amplitude");
+    1.0 / (PI * (super::gamma(config) + 1.0) * sound_speed(config) * a)
 }
 
 /// sin 2 pi x: the wave's shape.
@@ -314,6 +339,29 @@ mod tests {
         let e = SoundWave.errors(&c, 0.5, &p);
         assert!((e["velocity_l2"] - 2.0 / 2f64.sqrt()).abs() < 1e-3, "{e:?}");
         assert!((e["velocity_linf"] - 2.0).abs() < 1e-2, "{e:?}");
+    }
+
+    #[test]
+    fn a_t_end_past_the_linear_regime_is_refused_naming_the_limit() {
+        let spec = |a: f64, t_end: f64| RunSpec {
+            scene: "sound_wave".into(),
+            t_end: Some(t_end),
+            params: Some(BTreeMap::from([("amplitude".to_string(), a)])),
+            ..Default::default()
+        };
+        // A = 1e-4, gamma 5/3: t_s = 1 / (pi 8/3 1e-4) = 1193.7, so 100 periods run.
+        assert!(spec(1e-4, 100.0).resolve(&Limits::default()).is_ok());
+        let e = spec(1e-4, 120.0).resolve(&Limits::default()).unwrap_err();
+        assert_eq!((e.code, e.field.as_str()), ("invalid_value", "t_end"));
+        assert!(e.message.contains("119.3"), "{}", e.message);
+        // A = 0.05 breaks by t = 2.39: one period is past the linear regime.
+        assert_eq!(
+            spec(0.05, 1.0)
+                .resolve(&Limits::default())
+                .unwrap_err()
+                .field,
+            "t_end"
+        );
     }
 
     #[test]
