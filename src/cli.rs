@@ -106,6 +106,10 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 workers,
                 threads,
                 max_particles,
+                // Defaults until `serve` has flags for them (issue 31).
+                net: Default::default(),
+                streams: Default::default(),
+                allowed_hosts: Vec::new(),
             })
         }
         Command::Run {

@@ -16,7 +16,10 @@ use std::time::Duration;
 use anyhow::Context;
 use tokio_util::sync::CancellationToken;
 
+use crate::api::events::StreamCaps;
+use crate::api::guard::HostPolicy;
 use crate::api::{self, AppState};
+use crate::net::{self, NetLimits};
 use crate::spec::Limits;
 use crate::store::Store;
 use crate::worker::{DriverRunner, EventHub, JobRunner, WorkerConfig, WorkerHandle};
@@ -29,6 +32,13 @@ pub struct ServeOptions {
     pub workers: usize,
     pub threads: usize,
     pub max_particles: u64,
+    /// Connection caps and read timeouts.
+    pub net: NetLimits,
+    /// Caps on open SSE streams.
+    pub streams: StreamCaps,
+    /// Names (`name` or `name:port`) besides the listening address that requests may
+    /// carry as `Host` and `Origin`, e.g. a reverse proxy's public name.
+    pub allowed_hosts: Vec<String>,
 }
 
 /// How long running jobs get to stop at a shutdown before the process exits anyway
@@ -84,12 +94,14 @@ pub async fn serve_with(
     let limits = Limits {
         max_particles: opts.max_particles,
     };
-    let app = api::router(AppState::new(worker.clone(), limits));
+    let state = AppState::new(worker.clone(), limits).with_stream_caps(opts.streams);
 
     let listener = tokio::net::TcpListener::bind(opts.addr)
         .await
         .with_context(|| format!("binding {}", opts.addr))?;
     let local = listener.local_addr()?;
+    let policy = HostPolicy::new(local, &opts.allowed_hosts)?;
+    let app = api::app(state, policy);
     worker.start()?;
     tracing::info!(%local, workers = opts.workers, threads = opts.threads, "serving");
     {
@@ -109,7 +121,7 @@ pub async fn serve_with(
         }
     };
     tokio::spawn(signal);
-    let server = axum::serve(listener, app).with_graceful_shutdown({
+    let stop_serving = {
         let stopping = stopping.clone();
         let shutdown = shutdown.clone();
         async move {
@@ -117,8 +129,8 @@ pub async fn serve_with(
             // Ends SSE streams, which would otherwise hold the graceful shutdown open.
             shutdown.cancel();
         }
-    });
-    server.await.context("serving HTTP")?;
+    };
+    net::serve(listener, app, opts.net, stop_serving).await;
     worker.shutdown(SHUTDOWN_GRACE).await;
     store.close().await;
     tracing::info!("stopped");

@@ -38,6 +38,25 @@ pub enum ApiError {
     /// A `Range` that lies outside a file of `len` bytes.
     #[error("range not satisfiable")]
     RangeNotSatisfiable { len: u64 },
+    /// `If-Match` named no current tag; the answer carries the current `etag`.
+    #[error("If-Match does not match the current ETag")]
+    PreconditionFailed { etag: String },
+    /// The request body did not arrive in time (see `net::NetLimits`).
+    #[error("the request body did not arrive within {seconds} s")]
+    RequestTimeout { seconds: u64 },
+    /// A `Host` this server does not answer for (DNS rebinding, a misrouted request).
+    #[error("this server does not answer for host '{host}'")]
+    MisdirectedRequest { host: String },
+    /// A request refused for where it comes from (`cross_origin`).
+    #[error("{message}")]
+    Forbidden { code: &'static str, message: String },
+    /// Over a cap; try again after `retry_after_s` seconds.
+    #[error("{message}")]
+    TooManyRequests {
+        code: &'static str,
+        message: String,
+        retry_after_s: u64,
+    },
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error(transparent)]
@@ -73,6 +92,11 @@ impl ApiError {
             ApiError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::RangeNotSatisfiable { .. } => StatusCode::RANGE_NOT_SATISFIABLE,
+            ApiError::PreconditionFailed { .. } => StatusCode::PRECONDITION_FAILED,
+            ApiError::RequestTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
+            ApiError::MisdirectedRequest { .. } => StatusCode::MISDIRECTED_REQUEST,
+            ApiError::Forbidden { .. } => StatusCode::FORBIDDEN,
+            ApiError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::Store(_) | ApiError::Io(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -100,6 +124,17 @@ impl ApiError {
                 self.to_string(),
                 Some("Range".into()),
             ),
+            ApiError::PreconditionFailed { .. } => (
+                "precondition_failed",
+                self.to_string(),
+                Some("If-Match".into()),
+            ),
+            ApiError::RequestTimeout { .. } => ("request_timeout", self.to_string(), None),
+            ApiError::MisdirectedRequest { .. } => {
+                ("misdirected_request", self.to_string(), Some("Host".into()))
+            }
+            ApiError::Forbidden { code, message } => (code, message.clone(), None),
+            ApiError::TooManyRequests { code, message, .. } => (code, message.clone(), None),
             ApiError::Store(_) | ApiError::Io(_) => {
                 ("internal", "internal server error".into(), None)
             }
@@ -126,6 +161,23 @@ impl IntoResponse for ApiError {
                 if let Ok(v) = HeaderValue::from_str(&allow) {
                     response.headers_mut().insert(header::ALLOW, v);
                 }
+            }
+            ApiError::PreconditionFailed { etag } => {
+                if let Ok(v) = HeaderValue::from_str(&etag) {
+                    response.headers_mut().insert(header::ETAG, v);
+                }
+            }
+            ApiError::TooManyRequests { retry_after_s, .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
+            }
+            // The rest of a body that is too large or too slow is not read: the
+            // connection cannot carry another request.
+            ApiError::RequestTimeout { .. } | ApiError::BodyTooLarge { .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::CONNECTION, HeaderValue::from_static("close"));
             }
             _ => {}
         }
