@@ -336,6 +336,9 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 threads,
                 limits: limits.service(),
                 insecure_open,
+                net: Default::default(),
+                streams: Default::default(),
+                allowed_hosts: Vec::new(),
             })
         }
         Command::Token { command } => token(command),

@@ -50,10 +50,6 @@ impl Caller {
         }
     }
 
-    /// A key naming the caller for per-caller caps (SSE streams).
-    pub fn key(&self) -> &str {
-        self.owner().unwrap_or("")
-    }
 }
 
 /// Middleware on every route: authenticates `/v1` requests, and answers 404 for a job
@@ -73,6 +69,12 @@ pub async fn authenticate(State(s): State<AppState>, mut req: Request, next: Nex
             Ok(_) => return ApiError::job_not_found(id).into_response(),
             Err(e) => return ApiError::from(e).into_response(),
         }
+    }
+    // Per-caller caps (open event streams) count a token's requests together, from
+    // wherever they come; without tokens they count by client address.
+    if let Some(name) = caller.owner() {
+        req.extensions_mut()
+            .insert(super::guard::CallerKey(format!("token:{name}")));
     }
     req.extensions_mut().insert(caller);
     next.run(req).await
