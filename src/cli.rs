@@ -336,6 +336,10 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 threads,
                 limits: limits.service(),
                 insecure_open,
+                // Defaults until `serve` has flags for them (issue 31).
+                net: Default::default(),
+                streams: Default::default(),
+                allowed_hosts: Vec::new(),
             })
         }
         Command::Token { command } => token(command),

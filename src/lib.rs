@@ -8,7 +8,7 @@
 //! - [`driver`]: runs a `RunConfig` to its end, writing snapshots, diagnostics and a summary,
 //!   and reporting to an [`driver::Observer`]; the CLI and the workers both use it.
 //! - [`io`]: HDF5 snapshots and the JSON outputs of a run.
-//! - [`store`], [`worker`], [`api`]: the job service.
+//! - [`store`], [`worker`], [`api`], [`net`]: the job service (the last its listener).
 //! - [`bench`]: `spmhd bench`, run time against error sweeps.
 //!
 //! `ARCHITECTURE.md` at the top of the repository holds the map.
@@ -22,6 +22,7 @@ pub mod cli;
 pub mod driver;
 pub mod engine;
 pub mod io;
+pub mod net;
 pub mod scenes;
 pub mod serve;
 pub mod spec;

@@ -16,7 +16,10 @@ use std::time::Duration;
 use anyhow::Context;
 use tokio_util::sync::CancellationToken;
 
+use crate::api::events::StreamCaps;
+use crate::api::guard::HostPolicy;
 use crate::api::{self, AppState, ServiceLimits};
+use crate::net::{self, NetLimits};
 use crate::store::{Orphans, Store};
 use crate::worker::{DriverRunner, EventHub, JobRunner, WorkerConfig, WorkerHandle};
 
@@ -30,6 +33,13 @@ pub struct ServeOptions {
     pub limits: ServiceLimits,
     /// Serve a non-loopback address even though the store holds no token.
     pub insecure_open: bool,
+    /// Connection caps and read timeouts.
+    pub net: NetLimits,
+    /// Caps on open SSE streams.
+    pub streams: StreamCaps,
+    /// Names (`name` or `name:port`) besides the listening address that requests may
+    /// carry as `Host` and `Origin`, e.g. a reverse proxy's public name.
+    pub allowed_hosts: Vec<String>,
 }
 
 /// How often the retention sweeper looks for finished jobs to delete: a quarter of the
@@ -103,7 +113,7 @@ pub async fn serve_with(
     config.budget = opts.limits.budget;
     config.max_running_per_owner = opts.limits.quota.jobs_running;
     let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
-    let app = api::router(AppState::with_service(worker.clone(), opts.limits));
+    let state = AppState::with_service(worker.clone(), opts.limits).with_stream_caps(opts.streams);
     if let Some(retention) = opts.limits.retention {
         tokio::spawn(sweep(worker.clone(), retention));
     }
@@ -112,6 +122,8 @@ pub async fn serve_with(
         .await
         .with_context(|| format!("binding {}", opts.addr))?;
     let local = listener.local_addr()?;
+    let policy = HostPolicy::new(local, &opts.allowed_hosts)?;
+    let app = api::app(state, policy);
     worker.start()?;
     tracing::info!(%local, workers = opts.workers, threads = opts.threads, "serving");
     {
@@ -131,7 +143,7 @@ pub async fn serve_with(
         }
     };
     tokio::spawn(signal);
-    let server = axum::serve(listener, app).with_graceful_shutdown({
+    let stop_serving = {
         let stopping = stopping.clone();
         let shutdown = shutdown.clone();
         async move {
@@ -139,8 +151,8 @@ pub async fn serve_with(
             // Ends SSE streams, which would otherwise hold the graceful shutdown open.
             shutdown.cancel();
         }
-    });
-    server.await.context("serving HTTP")?;
+    };
+    net::serve(listener, app, opts.net, stop_serving).await;
     worker.shutdown(SHUTDOWN_GRACE).await;
     store.close().await;
     tracing::info!("stopped");

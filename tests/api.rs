@@ -3,6 +3,7 @@
 
 use std::collections::BTreeSet;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use axum::body::Body;
 use axum::http::{header, HeaderMap, Request, StatusCode};
@@ -11,6 +12,8 @@ use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
 
+use spmhd::api::events::StreamCaps;
+use spmhd::api::guard::{CallerKey, HostPolicy};
 use spmhd::api::{self, AppState};
 use spmhd::spec::Limits;
 use spmhd::store::Store;
@@ -47,6 +50,14 @@ async fn app_with(limits: Limits) -> App {
 
 async fn app() -> App {
     app_with(Limits::default()).await
+}
+
+/// An app whose event streams have other caps.
+async fn app_with_streams(caps: StreamCaps) -> App {
+    let mut app = app().await;
+    let state = AppState::new(app.worker.clone(), Limits::default()).with_stream_caps(caps);
+    app.router = api::router(state);
+    app
 }
 
 async fn send(app: &App, req: Request<Body>) -> (StatusCode, Value) {
@@ -149,6 +160,13 @@ async fn every_bad_input_is_rejected_with_its_field_and_nothing_is_queued() {
             "resolution",
         ),
         (json!({"dim": 1}), bad, "scene"),
+        // serde would read these structs from arrays, field by field.
+        (
+            json!({"scene": "sod", "eos": ["adiabatic", 1.4]}),
+            bad,
+            "eos",
+        ),
+        (json!({"scene": "brio_wu", "mhd": [null, null]}), bad, "mhd"),
     ];
     for (spec, status, field) in cases {
         let (got, body) = submit(&app, spec.clone()).await;
@@ -488,9 +506,9 @@ async fn snapshot_downloads_have_length_etag_and_ranges() {
     let r = app.router.clone().oneshot(cached).await.expect("resp");
     assert_eq!(r.status(), StatusCode::NOT_MODIFIED);
 
-    for bad in ["1", "x"] {
+    for bad in ["1", "x", "+0", "00", "-0", "0x0", "4294967296"] {
         let (s, _) = get(&app, &format!("/v1/jobs/{id}/snapshots/{bad}")).await;
-        assert_eq!(s, StatusCode::NOT_FOUND);
+        assert_eq!(s, StatusCode::NOT_FOUND, "{bad}");
     }
 }
 
@@ -572,3 +590,683 @@ async fn scenes_are_the_catalogue() {
     assert_eq!(s, StatusCode::OK);
     assert_eq!(body, spmhd::scenes::catalogue());
 }
+
+/// A queued job with one stand-in snapshot file of `content` at index 0; `final_`
+/// cancels it first so that it can be deleted.
+async fn job_with_snapshot(app: &App, content: &[u8], final_: bool) -> (String, String) {
+    let (_, job) = submit(app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id").to_string();
+    if final_ {
+        let req = Request::post(format!("/v1/jobs/{id}/cancel"))
+            .body(Body::empty())
+            .expect("req");
+        assert_eq!(send(app, req).await.0, StatusCode::ACCEPTED);
+    }
+    let sha = {
+        use sha2::Digest;
+        hex::encode(sha2::Sha256::digest(content))
+    };
+    let dir = app.worker.job_dir(&id);
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(dir.join("snapshot_0000.h5"), content).expect("write");
+    let record = spmhd::driver::SnapshotRecord {
+        index: 0,
+        t_bits: 0.0f64.to_bits(),
+        file: "snapshot_0000.h5".into(),
+        bytes: content.len() as u64,
+        sha256: sha.clone(),
+    };
+    app.store.add_snapshot(&id, &record).await.expect("add");
+    (id, sha)
+}
+
+/// Status, headers and raw body of a GET with `headers`.
+async fn get_with(
+    app: &App,
+    uri: &str,
+    headers: &[(&str, String)],
+) -> (StatusCode, HeaderMap, Vec<u8>) {
+    let mut req = Request::get(uri);
+    for (name, value) in headers {
+        req = req.header(*name, value.as_str());
+    }
+    let response = app
+        .router
+        .clone()
+        .oneshot(req.body(Body::empty()).expect("req"))
+        .await
+        .expect("response");
+    let (status, headers) = (response.status(), response.headers().clone());
+    let body = response
+        .into_body()
+        .collect()
+        .await
+        .expect("body")
+        .to_bytes();
+    (status, headers, body.to_vec())
+}
+
+#[tokio::test]
+async fn snapshot_downloads_follow_rfc_9110_conditionals() {
+    let app = app().await;
+    let content: Vec<u8> = (0..1000u32).map(|i| (i % 253) as u8).collect();
+    let (id, sha) = job_with_snapshot(&app, &content, false).await;
+    let href = format!("/v1/jobs/{id}/snapshots/0");
+    let strong = format!("\"{sha}\"");
+    let weak = format!("W/\"{sha}\"");
+    let other = "\"0000\"".to_string();
+    let range = ("range", "bytes=0-9".to_string());
+
+    // If-Range: a strong match keeps the range; another tag, a weak one or a date gives
+    // the whole file.
+    let (s, h, body) = get_with(&app, &href, &[range.clone(), ("if-range", strong.clone())]).await;
+    assert_eq!((s, body.len()), (StatusCode::PARTIAL_CONTENT, 10));
+    assert_eq!(h[header::CONTENT_RANGE], "bytes 0-9/1000");
+    for validator in [
+        other.clone(),
+        weak.clone(),
+        "Sat, 01 Jan 2000 00:00:00 GMT".into(),
+    ] {
+        let (s, h, body) = get_with(
+            &app,
+            &href,
+            &[range.clone(), ("if-range", validator.clone())],
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{validator}");
+        assert_eq!(body, content, "{validator}");
+        assert!(h.get(header::CONTENT_RANGE).is_none());
+    }
+
+    // If-None-Match compares weakly.
+    let (s, h, _) = get_with(&app, &href, &[("if-none-match", weak.clone())]).await;
+    assert_eq!(s, StatusCode::NOT_MODIFIED);
+    assert_eq!(h[header::ETAG], strong.as_str());
+    let (s, _, _) = get_with(
+        &app,
+        &href,
+        &[("if-none-match", format!("{other}, {strong}"))],
+    )
+    .await;
+    assert_eq!(s, StatusCode::NOT_MODIFIED);
+    let (s, _, body) = get_with(&app, &href, &[("if-none-match", other.clone())]).await;
+    assert_eq!((s, body), (StatusCode::OK, content.clone()));
+
+    // If-Match compares strongly; a miss is 412 with the current tag.
+    let (s, _, body) = get_with(&app, &href, &[("if-match", strong.clone())]).await;
+    assert_eq!((s, body), (StatusCode::OK, content.clone()));
+    let (s, _, _) = get_with(&app, &href, &[("if-match", "*".into())]).await;
+    assert_eq!(s, StatusCode::OK);
+    for miss in [other.clone(), weak.clone()] {
+        let (s, h, body) = get_with(&app, &href, &[("if-match", miss.clone())]).await;
+        assert_eq!(s, StatusCode::PRECONDITION_FAILED, "{miss}");
+        assert_eq!(h[header::ETAG], strong.as_str());
+        let body: Value = serde_json::from_slice(&body).expect("json");
+        assert_eq!(body["error"]["code"], "precondition_failed");
+    }
+
+    // A malformed Range is ignored; a well-formed unsatisfiable one is 416.
+    for malformed in [
+        "bytes=9-3",
+        "bytes=abc",
+        "bytes=1-2-3",
+        "bytes",
+        "bytes=0-1,4-5",
+    ] {
+        let (s, _, body) = get_with(&app, &href, &[("range", malformed.into())]).await;
+        assert_eq!(
+            (s, body.len()),
+            (StatusCode::OK, content.len()),
+            "{malformed}"
+        );
+    }
+    for outside in ["bytes=1000-", "bytes=-0", "bytes=5000-6000"] {
+        let (s, h, _) = get_with(&app, &href, &[("range", outside.into())]).await;
+        assert_eq!(s, StatusCode::RANGE_NOT_SATISFIABLE, "{outside}");
+        assert_eq!(h[header::CONTENT_RANGE], "bytes */1000");
+    }
+}
+
+#[tokio::test]
+async fn a_snapshot_whose_file_vanished_is_a_404() {
+    let app = app().await;
+    let (id, _) = job_with_snapshot(&app, b"bytes", true).await;
+    std::fs::remove_file(app.worker.job_dir(&id).join("snapshot_0000.h5")).expect("rm");
+    let (s, b) = get(&app, &format!("/v1/jobs/{id}/snapshots/0")).await;
+    assert_eq!(s, StatusCode::NOT_FOUND, "{b}");
+    assert_eq!(b["error"]["code"], "not_found");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn downloads_and_cancels_racing_a_delete_answer_404_or_success_never_500() {
+    const ROUNDS: usize = 40;
+    let app = app().await;
+    let content = vec![7u8; 64 * 1024];
+    for _ in 0..ROUNDS {
+        let (id, _) = job_with_snapshot(&app, &content, true).await;
+        let href = format!("/v1/jobs/{id}/snapshots/0");
+        let download = get_with(&app, &href, &[]);
+        let delete = send(
+            &app,
+            Request::delete(format!("/v1/jobs/{id}"))
+                .body(Body::empty())
+                .expect("req"),
+        );
+        let ((s, _, body), (d, _)) = tokio::join!(download, delete);
+        assert_eq!(d, StatusCode::NO_CONTENT);
+        match s {
+            StatusCode::OK => assert_eq!(body.len(), content.len()),
+            StatusCode::NOT_FOUND => {}
+            other => panic!("download racing a delete answered {other}"),
+        }
+    }
+    for _ in 0..ROUNDS {
+        // A queued job can only be deleted once the cancel has made it final, so the
+        // cancel always takes effect and must be answered 202.
+        let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+        let id = job["id"].as_str().expect("id");
+        let cancel = send(
+            &app,
+            Request::post(format!("/v1/jobs/{id}/cancel"))
+                .body(Body::empty())
+                .expect("req"),
+        );
+        let delete = async {
+            loop {
+                let (d, _) = send(
+                    &app,
+                    Request::delete(format!("/v1/jobs/{id}"))
+                        .body(Body::empty())
+                        .expect("req"),
+                )
+                .await;
+                if d != StatusCode::CONFLICT {
+                    return d;
+                }
+                tokio::task::yield_now().await;
+            }
+        };
+        let ((c, job), d) = tokio::join!(cancel, delete);
+        assert_eq!(c, StatusCode::ACCEPTED, "{job}");
+        assert_eq!(job["status"], "cancelled", "{job}");
+        assert_eq!(d, StatusCode::NO_CONTENT);
+    }
+}
+
+fn row(step: u64) -> spmhd::driver::DiagnosticsRow {
+    spmhd::driver::DiagnosticsRow {
+        step,
+        t: step as f64 * 1e-3,
+        dt: 1e-3,
+        n_active: 10,
+        e_kin: 1.0,
+        e_int: 1.0,
+        e_mag: 0.0,
+        e_tot: 2.0,
+        momentum: [0.0; 3],
+        angular_momentum: [0.0; 3],
+        divb_mean: None,
+        divb_max: None,
+        wall_s: 0.0,
+    }
+}
+
+#[tokio::test]
+async fn diagnostics_are_paginated_by_since_step_and_limit() {
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id");
+    let rows: Vec<_> = (1..=2500u64).map(|i| row(10 * i)).collect();
+    app.store.add_diagnostics(id, &rows).await.expect("rows");
+
+    // The default page is DEFAULT_DIAGNOSTICS_LIMIT rows.
+    let (s, page) = get(&app, &format!("/v1/jobs/{id}/diagnostics")).await;
+    assert_eq!(s, StatusCode::OK, "{page}");
+    let default = api::jobs::DEFAULT_DIAGNOSTICS_LIMIT as usize;
+    assert_eq!(page["rows"].as_array().map(Vec::len), Some(default));
+    assert_eq!(page["next_since_step"], 10 * default as u64);
+
+    // Paging through with limit=1000 sees every row once, in order.
+    let mut seen = Vec::new();
+    let mut uri = format!("/v1/jobs/{id}/diagnostics?limit=1000");
+    loop {
+        let (s, page) = get(&app, &uri).await;
+        assert_eq!(s, StatusCode::OK, "{page}");
+        let steps: Vec<u64> = page["rows"]
+            .as_array()
+            .expect("rows")
+            .iter()
+            .filter_map(|r| r["step"].as_u64())
+            .collect();
+        assert!(steps.len() <= 1000);
+        seen.extend(steps);
+        match page["next_since_step"].as_u64() {
+            Some(next) => uri = format!("/v1/jobs/{id}/diagnostics?limit=1000&since_step={next}"),
+            None => break,
+        }
+    }
+    assert_eq!(seen, (1..=2500u64).map(|i| 10 * i).collect::<Vec<_>>());
+
+    let (s, page) = get(
+        &app,
+        &format!("/v1/jobs/{id}/diagnostics?since_step=9223372036854775807"),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(page["rows"], json!([]));
+    assert!(page["next_since_step"].is_null());
+    for (query, field) in [
+        ("limit=0", "limit"),
+        ("limit=10001", "limit"),
+        ("limit=01", "limit"),
+        ("limit=", "limit"),
+        ("since_step=9223372036854775808", "since_step"),
+        ("since_step=+5", "since_step"),
+        ("since_step=", "since_step"),
+        ("since_step=-1", "since_step"),
+    ] {
+        let (s, b) = get(&app, &format!("/v1/jobs/{id}/diagnostics?{query}")).await;
+        assert_error(s, &b, StatusCode::BAD_REQUEST, field);
+    }
+}
+
+fn events_request(id: &str, caller: &str) -> Request<Body> {
+    Request::get(format!("/v1/jobs/{id}/events"))
+        .extension(CallerKey(caller.to_string()))
+        .body(Body::empty())
+        .expect("req")
+}
+
+#[tokio::test]
+async fn event_streams_are_capped_in_total_and_per_caller() {
+    let app = app_with_streams(StreamCaps {
+        total: 3,
+        per_caller: 2,
+    })
+    .await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id");
+    let open = |caller: &'static str| {
+        let router = app.router.clone();
+        let req = events_request(id, caller);
+        async move { router.oneshot(req).await.expect("response") }
+    };
+    let a1 = open("alice").await;
+    let _a2 = open("alice").await;
+    assert_eq!(a1.status(), StatusCode::OK);
+    let refused = open("alice").await;
+    assert_eq!(refused.status(), StatusCode::TOO_MANY_REQUESTS);
+    assert!(refused.headers().contains_key(header::RETRY_AFTER));
+    let body = refused
+        .into_body()
+        .collect()
+        .await
+        .expect("body")
+        .to_bytes();
+    let body: Value = serde_json::from_slice(&body).expect("json");
+    assert_eq!(body["error"]["code"], "too_many_streams");
+
+    let b1 = open("bob").await;
+    assert_eq!(b1.status(), StatusCode::OK);
+    assert_eq!(
+        open("carol").await.status(),
+        StatusCode::TOO_MANY_REQUESTS,
+        "total cap"
+    );
+    // A client going away frees its place.
+    drop(a1);
+    assert_eq!(open("carol").await.status(), StatusCode::OK);
+}
+
+/// The events of a stream body until it ends (or `within` passes).
+async fn read_stream(body: Body, within: Duration) -> Vec<(String, Value)> {
+    let mut body = body.into_data_stream();
+    let mut text = String::new();
+    let read = async {
+        while let Some(chunk) = futures::StreamExt::next(&mut body).await {
+            text.push_str(&String::from_utf8_lossy(&chunk.expect("chunk")));
+        }
+    };
+    tokio::time::timeout(within, read)
+        .await
+        .expect("the stream ends");
+    text.split("\n\n")
+        .filter_map(|block| {
+            let event = block.lines().find_map(|l| l.strip_prefix("event: "))?;
+            let data = block.lines().find_map(|l| l.strip_prefix("data: "))?;
+            Some((
+                event.to_string(),
+                serde_json::from_str(data).expect("json data"),
+            ))
+        })
+        .collect()
+}
+
+fn progress(step: u64) -> spmhd::worker::JobEvent {
+    spmhd::worker::JobEvent::Progress(spmhd::driver::Progress {
+        t: step as f64,
+        t_end: 1e9,
+        step,
+        fraction: 0.0,
+        eta_s: None,
+    })
+}
+
+fn final_status(id: &str) -> spmhd::worker::JobEvent {
+    spmhd::worker::JobEvent::Status(spmhd::worker::StatusEvent {
+        id: id.to_string(),
+        status: spmhd::store::JobStatus::Cancelled,
+        error: None,
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn progress_is_coalesced_per_subscriber_and_the_latest_one_arrives() {
+    const PUBLISHED: u64 = 2000;
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id").to_string();
+    let response = app
+        .router
+        .clone()
+        .oneshot(events_request(&id, "alice"))
+        .await
+        .expect("events");
+    let reader = tokio::spawn(read_stream(response.into_body(), Duration::from_secs(60)));
+    let started = Instant::now();
+    for step in 1..=PUBLISHED {
+        app.worker.events().publish(&id, progress(step));
+        if step % 100 == 0 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+    app.worker.events().publish(&id, final_status(&id));
+    let events = reader.await.expect("reader");
+    let elapsed = started.elapsed();
+    let steps: Vec<u64> = events
+        .iter()
+        .filter(|(e, _)| e == "progress")
+        .filter_map(|(_, d)| d["step"].as_u64())
+        .collect();
+    // One per interval at most, plus the first and the one flushed before the end.
+    let bound = (elapsed.as_secs_f64() / api::events::PROGRESS_INTERVAL.as_secs_f64()) as usize + 2;
+    assert!(
+        steps.len() <= bound,
+        "{} progress events in {elapsed:?}",
+        steps.len()
+    );
+    assert!(steps.len() < PUBLISHED as usize / 10, "{}", steps.len());
+    assert!(steps.windows(2).all(|w| w[0] < w[1]), "{steps:?}");
+    assert_eq!(
+        steps.last(),
+        Some(&PUBLISHED),
+        "the latest progress is not lost"
+    );
+    assert_eq!(events.last().map(|(e, _)| e.as_str()), Some("status"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_subscriber_that_does_not_read_skips_rows_and_still_gets_the_end() {
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id").to_string();
+    let response = app
+        .router
+        .clone()
+        .oneshot(events_request(&id, "alice"))
+        .await
+        .expect("events");
+    // Far more rows than the job's broadcast ring holds, all before the first read.
+    for step in 1..=20_000u64 {
+        app.worker
+            .events()
+            .publish(&id, spmhd::worker::JobEvent::Diagnostics(row(step)));
+    }
+    app.worker.events().publish(&id, final_status(&id));
+    let events = read_stream(response.into_body(), Duration::from_secs(60)).await;
+    let rows = events.iter().filter(|(e, _)| e == "diagnostics").count();
+    assert!(rows <= 3, "{rows} diagnostics events");
+    let (last, data) = events.last().expect("events");
+    assert_eq!(
+        (last.as_str(), &data["status"]),
+        ("status", &json!("cancelled"))
+    );
+}
+
+#[tokio::test]
+async fn a_declared_body_over_the_limit_is_refused_without_reading_it() {
+    let app = app().await;
+    // A body that never yields: reading it would hang the test.
+    let body = Body::from_stream(futures::stream::pending::<Result<Vec<u8>, std::io::Error>>());
+    let req = Request::post("/v1/jobs")
+        .header(header::CONTENT_TYPE, "application/json")
+        .header(header::CONTENT_LENGTH, "1000000000")
+        .body(body)
+        .expect("req");
+    let response = tokio::time::timeout(Duration::from_secs(10), app.router.clone().oneshot(req))
+        .await
+        .expect("answered without reading")
+        .expect("response");
+    assert_eq!(response.status(), StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(response.headers()[header::CONNECTION], "close");
+}
+
+/// The app as a listener on 127.0.0.1:8080 serves it, also answering for `allowed`.
+async fn guarded(allowed: &[&str]) -> App {
+    let mut app = app().await;
+    let allowed: Vec<String> = allowed.iter().map(|s| s.to_string()).collect();
+    let policy =
+        HostPolicy::new("127.0.0.1:8080".parse().expect("addr"), &allowed).expect("policy");
+    app.router = api::app(AppState::new(app.worker.clone(), Limits::default()), policy);
+    app
+}
+
+#[tokio::test]
+async fn hosts_and_origins_that_are_not_this_server_are_refused() {
+    let app = guarded(&["spmhd.example.org"]).await;
+    let id = "00000000-0000-4000-8000-000000000000";
+    let request = |method: &str, uri: &str, headers: &[(&str, &str)]| {
+        let mut req = Request::builder().method(method).uri(uri);
+        for (name, value) in headers {
+            req = req.header(*name, *value);
+        }
+        req.body(Body::empty()).expect("req")
+    };
+    let cancel = format!("/v1/jobs/{id}/cancel");
+    let cases: Vec<(Request<Body>, StatusCode, &str)> = vec![
+        (
+            request("GET", "/healthz", &[("host", "127.0.0.1:8080")]),
+            StatusCode::OK,
+            "",
+        ),
+        (
+            request("GET", "/healthz", &[("host", "localhost:8080")]),
+            StatusCode::OK,
+            "",
+        ),
+        (
+            request("GET", "/healthz", &[("host", "[::1]:8080")]),
+            StatusCode::OK,
+            "",
+        ),
+        (
+            request("GET", "/healthz", &[("host", "spmhd.example.org")]),
+            StatusCode::OK,
+            "",
+        ),
+        (
+            request(
+                "GET",
+                "/healthz",
+                &[("host", "rebind.attacker.example:8080")],
+            ),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected_request",
+        ),
+        (
+            request("GET", "/healthz", &[("host", "127.0.0.1:9999")]),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected_request",
+        ),
+        (
+            request("GET", "/v1/jobs", &[("host", "10.0.0.7:8080")]),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected_request",
+        ),
+        (
+            request("GET", "/healthz", &[]),
+            StatusCode::BAD_REQUEST,
+            "missing_host",
+        ),
+        // Absolute-form targets name their own authority.
+        (
+            request(
+                "GET",
+                "http://evil.example:8080/healthz",
+                &[("host", "127.0.0.1:8080")],
+            ),
+            StatusCode::MISDIRECTED_REQUEST,
+            "misdirected_request",
+        ),
+        // Reads from another origin are harmless (the browser keeps the answer from the page).
+        (
+            request(
+                "GET",
+                "/healthz",
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "http://evil.example"),
+                ],
+            ),
+            StatusCode::OK,
+            "",
+        ),
+        // Changes from another origin are not.
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "http://evil.example"),
+                ],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "http://localhost:3000"),
+                ],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[("host", "127.0.0.1:8080"), ("origin", "null")],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        (
+            request(
+                "DELETE",
+                &format!("/v1/jobs/{id}"),
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "https://evil.example"),
+                ],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[("host", "127.0.0.1:8080"), ("sec-fetch-site", "cross-site")],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[("host", "127.0.0.1:8080"), ("sec-fetch-site", "same-site")],
+            ),
+            StatusCode::FORBIDDEN,
+            "cross_origin",
+        ),
+        // This server's own pages and non-browser clients pass (to the route's 404).
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "http://127.0.0.1:8080"),
+                ],
+            ),
+            StatusCode::NOT_FOUND,
+            "not_found",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("origin", "http://localhost:8080"),
+                ],
+            ),
+            StatusCode::NOT_FOUND,
+            "not_found",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "spmhd.example.org"),
+                    ("origin", "https://spmhd.example.org"),
+                ],
+            ),
+            StatusCode::NOT_FOUND,
+            "not_found",
+        ),
+        (
+            request(
+                "POST",
+                &cancel,
+                &[
+                    ("host", "127.0.0.1:8080"),
+                    ("sec-fetch-site", "same-origin"),
+                ],
+            ),
+            StatusCode::NOT_FOUND,
+            "not_found",
+        ),
+        (
+            request("POST", &cancel, &[("host", "127.0.0.1:8080")]),
+            StatusCode::NOT_FOUND,
+            "not_found",
+        ),
+    ];
+    for (req, want, code) in cases {
+        let what = format!("{} {} {:?}", req.method(), req.uri(), req.headers());
+        let (s, b) = send(&app, req).await;
+        assert_eq!(s, want, "{what}: {b}");
+        if !code.is_empty() {
+            assert_eq!(b["error"]["code"], code, "{what}");
+        }
+    }
+}
+

@@ -230,7 +230,7 @@ async fn an_engine_failure_ends_failed_naming_step_and_particle_and_keeps_snapsh
     );
     let rows = rig
         .store
-        .list_diagnostics(&job.id, None)
+        .list_diagnostics(&job.id, None, u32::MAX)
         .await
         .expect("rows");
     assert_eq!(rows.len(), 11);

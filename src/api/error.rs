@@ -52,6 +52,18 @@ pub enum ApiError {
     /// A `Range` that lies outside a file of `len` bytes.
     #[error("range not satisfiable")]
     RangeNotSatisfiable { len: u64 },
+    /// `If-Match` named no current tag; the answer carries the current `etag`.
+    #[error("If-Match does not match the current ETag")]
+    PreconditionFailed { etag: String },
+    /// The request body did not arrive in time (see `net::NetLimits`).
+    #[error("the request body did not arrive within {seconds} s")]
+    RequestTimeout { seconds: u64 },
+    /// A `Host` this server does not answer for (DNS rebinding, a misrouted request).
+    #[error("this server does not answer for host '{host}'")]
+    MisdirectedRequest { host: String },
+    /// A request refused for where it comes from (`cross_origin`).
+    #[error("{message}")]
+    Forbidden { code: &'static str, message: String },
     #[error(transparent)]
     Store(#[from] StoreError),
     #[error(transparent)]
@@ -89,6 +101,10 @@ impl ApiError {
             ApiError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::RangeNotSatisfiable { .. } => StatusCode::RANGE_NOT_SATISFIABLE,
+            ApiError::PreconditionFailed { .. } => StatusCode::PRECONDITION_FAILED,
+            ApiError::RequestTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
+            ApiError::MisdirectedRequest { .. } => StatusCode::MISDIRECTED_REQUEST,
+            ApiError::Forbidden { .. } => StatusCode::FORBIDDEN,
             ApiError::Store(_) | ApiError::Io(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -122,6 +138,16 @@ impl ApiError {
                 self.to_string(),
                 Some("Range".into()),
             ),
+            ApiError::PreconditionFailed { .. } => (
+                "precondition_failed",
+                self.to_string(),
+                Some("If-Match".into()),
+            ),
+            ApiError::RequestTimeout { .. } => ("request_timeout", self.to_string(), None),
+            ApiError::MisdirectedRequest { .. } => {
+                ("misdirected_request", self.to_string(), Some("Host".into()))
+            }
+            ApiError::Forbidden { code, message } => (code, message.clone(), None),
             ApiError::Store(_) | ApiError::Io(_) => {
                 ("internal", "internal server error".into(), None)
             }
@@ -160,10 +186,22 @@ impl IntoResponse for ApiError {
                     HeaderValue::from_static(challenge),
                 );
             }
+            ApiError::PreconditionFailed { etag } => {
+                if let Ok(v) = HeaderValue::from_str(&etag) {
+                    response.headers_mut().insert(header::ETAG, v);
+                }
+            }
             ApiError::TooManyRequests { retry_after_s, .. } => {
                 response
                     .headers_mut()
                     .insert(header::RETRY_AFTER, HeaderValue::from(retry_after_s));
+            }
+            // The rest of a body that is too large or too slow is not read: the
+            // connection cannot carry another request.
+            ApiError::RequestTimeout { .. } | ApiError::BodyTooLarge { .. } => {
+                response
+                    .headers_mut()
+                    .insert(header::CONNECTION, HeaderValue::from_static("close"));
             }
             _ => {}
         }

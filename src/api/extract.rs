@@ -4,10 +4,11 @@ use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::{header, request::Parts};
 use serde::de::DeserializeOwned;
+use serde_json::Value;
 
 use super::error::ApiError;
 use super::BODY_LIMIT;
-use crate::spec::RunSpec;
+use crate::spec::{RunSpec, SpecError};
 
 /// A run specification from a JSON body: 415 without a JSON content type, 413 over the
 /// body limit, and 400 naming the field for anything `RunSpec` will not parse.
@@ -30,7 +31,11 @@ impl<S: Send + Sync> FromRequest<S> for SpecBody {
             return Err(ApiError::UnsupportedMediaType);
         }
         let bytes = Bytes::from_request(req, state).await.map_err(|e| {
-            if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
+            if let Some(timeout) = crate::net::is_body_timeout(&e) {
+                ApiError::RequestTimeout {
+                    seconds: timeout.0.as_secs(),
+                }
+            } else if e.status() == axum::http::StatusCode::PAYLOAD_TOO_LARGE {
                 ApiError::BodyTooLarge { limit: BODY_LIMIT }
             } else {
                 ApiError::BadRequest {
@@ -41,14 +46,39 @@ impl<S: Send + Sync> FromRequest<S> for SpecBody {
             }
         })?;
         let text = std::str::from_utf8(&bytes).map_err(|_| {
-            ApiError::Spec(crate::spec::SpecError::new(
-                "invalid_json",
-                "",
-                "the body is not UTF-8",
-            ))
+            ApiError::Spec(SpecError::new("invalid_json", "", "the body is not UTF-8"))
         })?;
-        Ok(SpecBody(RunSpec::from_json(text)?))
+        let spec = RunSpec::from_json(text)?;
+        refuse_arrays(text)?;
+        Ok(SpecBody(spec))
     }
+}
+
+/// No field of a specification is an array, but serde reads a struct from one (its
+/// fields in order, so `"mhd": [true]` would set `cleaning`): the body is checked for
+/// arrays, so that what the OpenAPI document says an object must be is one.
+fn refuse_arrays(text: &str) -> Result<(), SpecError> {
+    fn walk(value: &Value, path: &str) -> Result<(), SpecError> {
+        match value {
+            Value::Array(_) => Err(SpecError::new(
+                "invalid_type",
+                path,
+                "an array where the specification has an object or a value",
+            )),
+            Value::Object(map) => map.iter().try_for_each(|(key, v)| {
+                let field = if path.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{path}.{key}")
+                };
+                walk(v, &field)
+            }),
+            _ => Ok(()),
+        }
+    }
+    let value: Value = serde_json::from_str(text)
+        .map_err(|e| SpecError::new("invalid_json", "", format!("not valid JSON: {e}")))?;
+    walk(&value, "")
 }
 
 /// Query parameters; a malformed query string is a 400 in the API's shape.
@@ -62,5 +92,46 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequestParts<S> for ApiQuery<T> {
             .await
             .map(|q| ApiQuery(q.0))
             .map_err(|e| ApiError::bad_query("", e.body_text()))
+    }
+}
+
+/// A non-negative integer in canonical decimal (`0`, `42`; not `+1`, `01`, ` 1` or
+/// `1.0`), at most `max`: one spelling per value, as the OpenAPI document's integer
+/// parameters are serialised.
+pub fn canonical_u64(text: &str, max: u64) -> Option<u64> {
+    let canonical = text == "0"
+        || (text.starts_with(|c: char| ('1'..='9').contains(&c))
+            && text.bytes().all(|b| b.is_ascii_digit()));
+    if !canonical {
+        return None;
+    }
+    text.parse::<u64>().ok().filter(|&n| n <= max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::canonical_u64;
+
+    #[test]
+    fn canonical_integers_only() {
+        assert_eq!(canonical_u64("0", 10), Some(0));
+        assert_eq!(canonical_u64("10", 10), Some(10));
+        assert_eq!(canonical_u64("11", 10), None);
+        assert_eq!(
+            canonical_u64("18446744073709551615", u64::MAX),
+            Some(u64::MAX)
+        );
+        for bad in [
+            "",
+            "+1",
+            "01",
+            "-1",
+            " 1",
+            "1.0",
+            "1e2",
+            "18446744073709551616",
+        ] {
+            assert_eq!(canonical_u64(bad, u64::MAX), None, "{bad}");
+        }
     }
 }

@@ -9,7 +9,7 @@ use serde_json::{json, Value};
 
 use super::auth::Caller;
 use super::error::ApiError;
-use super::extract::{ApiQuery, SpecBody};
+use super::extract::{canonical_u64, ApiQuery, SpecBody};
 use super::AppState;
 use crate::driver::Progress;
 use crate::store::{CancelState, Created, Cursor, Deleted, Job, JobStatus, ListQuery};
@@ -140,21 +140,39 @@ pub async fn get(
 }
 
 /// 202 with the job: a queued job is `cancelled` at once, a running one stops shortly.
+/// A cancel that took effect is answered 202 even if a `DELETE` removed the job right
+/// after (the job is shown as the cancel left it).
 pub async fn cancel(
     State(s): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<impl IntoResponse, ApiError> {
-    match s.worker.cancel(&id).await? {
+    let before = s.store.get_job(&id).await?;
+    let state = s.worker.cancel(&id).await?;
+    match state {
         CancelState::Cancelled | CancelState::Requested => {}
         CancelState::NotFound => return Err(ApiError::job_not_found(&id)),
         CancelState::AlreadyFinal(status) => return Err(conflict("already_finished", &id, status)),
     }
-    let job = s
-        .store
-        .get_job(&id)
-        .await?
-        .ok_or_else(|| ApiError::job_not_found(&id))?;
+    let job = match s.store.get_job(&id).await? {
+        Some(job) => job,
+        None => before
+            .map(|job| as_cancelled(job, state))
+            .ok_or_else(|| ApiError::job_not_found(&id))?,
+    };
     Ok((StatusCode::ACCEPTED, Json(view(&job))))
+}
+
+/// `job` (read before the cancel) as the cancel left it.
+fn as_cancelled(mut job: Job, state: CancelState) -> Job {
+    job.cancel_requested = true;
+    if state == CancelState::Cancelled {
+        job.status = JobStatus::Cancelled;
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| i64::try_from(d.as_millis()).unwrap_or(i64::MAX));
+        job.finished_at = job.finished_at.or(Some(now));
+    }
+    job
 }
 
 /// 204; only finished jobs can be deleted (cancel a running one first).
@@ -176,12 +194,22 @@ fn conflict(code: &'static str, id: &str, status: JobStatus) -> ApiError {
     }
 }
 
+/// Rows in one diagnostics page unless `limit` says otherwise.
+pub const DEFAULT_DIAGNOSTICS_LIMIT: u32 = 1000;
+/// The most rows one diagnostics page holds (a row is about 300 bytes of JSON).
+pub const MAX_DIAGNOSTICS_LIMIT: u32 = 10_000;
+/// The largest `since_step`: steps are stored as SQLite's signed 64-bit integers.
+pub const MAX_SINCE_STEP: u64 = i64::MAX as u64;
+
 #[derive(Debug, Deserialize)]
 pub struct DiagnosticsParams {
     since_step: Option<String>,
+    limit: Option<String>,
 }
 
-/// Rows with `step > since_step` (all rows without it), in step order.
+/// Rows with `step > since_step` (all rows without it), in step order, at most `limit`
+/// of them. `next_since_step` is the `since_step` of the next page when this one is
+/// full, `null` when it holds every row there is now.
 pub async fn diagnostics(
     State(s): State<AppState>,
     Path(id): Path<String>,
@@ -191,16 +219,38 @@ pub async fn diagnostics(
         .since_step
         .as_deref()
         .map(|t| {
-            t.parse::<u64>()
-                .map_err(|_| ApiError::bad_query("since_step", "must be a non-negative integer"))
+            canonical_u64(t, MAX_SINCE_STEP).ok_or_else(|| {
+                ApiError::bad_query(
+                    "since_step",
+                    format!("must be an integer in 0..={MAX_SINCE_STEP}"),
+                )
+            })
         })
         .transpose()?;
+    let limit = match p.limit.as_deref() {
+        None => DEFAULT_DIAGNOSTICS_LIMIT,
+        Some(t) => canonical_u64(t, u64::from(MAX_DIAGNOSTICS_LIMIT))
+            .filter(|&n| n >= 1)
+            .and_then(|n| u32::try_from(n).ok())
+            .ok_or_else(|| {
+                ApiError::bad_query(
+                    "limit",
+                    format!("must be an integer in 1..={MAX_DIAGNOSTICS_LIMIT}"),
+                )
+            })?,
+    };
     s.store
         .get_job(&id)
         .await?
         .ok_or_else(|| ApiError::job_not_found(&id))?;
-    let rows = s.store.list_diagnostics(&id, since).await?;
-    Ok(Json(json!({"job_id": id, "rows": rows})))
+    // One row more than asked says whether the page is full.
+    let mut rows = s.store.list_diagnostics(&id, since, limit + 1).await?;
+    let full = rows.len() > limit as usize;
+    rows.truncate(limit as usize);
+    let next = full.then(|| rows.last().map(|r| r.step)).flatten();
+    Ok(Json(
+        json!({"job_id": id, "rows": rows, "next_since_step": next}),
+    ))
 }
 
 /// A job as the API shows it. Timestamps are RFC 3339 in UTC, with milliseconds.

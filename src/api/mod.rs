@@ -8,9 +8,11 @@
 //! map the result. No SQL and no particles here; every error leaves as [`ApiError`].
 
 pub mod auth;
+pub mod conditional;
 pub mod error;
 pub mod events;
 pub mod extract;
+pub mod guard;
 pub mod health;
 pub mod jobs;
 pub mod limits;
@@ -86,6 +88,8 @@ pub struct AppState {
     pub events: EventHub,
     pub limits: Limits,
     pub service: ServiceLimits,
+    /// Open SSE streams, against their caps.
+    pub streams: events::Streams,
 }
 
 impl AppState {
@@ -108,7 +112,14 @@ impl AppState {
             worker,
             limits: service.spec,
             service,
+            streams: events::Streams::default(),
         }
+    }
+
+    /// The same state with other caps on open event streams.
+    pub fn with_stream_caps(mut self, caps: events::StreamCaps) -> Self {
+        self.streams = events::Streams::new(caps);
+        self
     }
 }
 
@@ -162,7 +173,8 @@ pub fn routes() -> Vec<Route> {
     ]
 }
 
-/// The app: every route, a body limit, a tracing span per request, JSON 404s.
+/// The app: every route, a body limit, a tracing span per request, JSON 404s. The
+/// checks that need the listening address (`Host`, `Origin`) are added by [`app`].
 pub fn router(state: AppState) -> Router {
     let mut router = Router::new();
     for r in routes() {
@@ -177,12 +189,22 @@ pub fn router(state: AppState) -> Router {
             auth::authenticate,
         ))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(axum::middleware::from_fn(guard::refuse_large_bodies))
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
                 .on_response(DefaultOnResponse::new().level(Level::INFO)),
         )
         .with_state(state)
+}
+
+/// The app as a listener on `policy`'s address serves it: [`router`] behind
+/// [`guard::check_host_and_origin`].
+pub fn app(state: AppState, policy: guard::HostPolicy) -> Router {
+    router(state).layer(axum::middleware::from_fn_with_state(
+        std::sync::Arc::new(policy),
+        guard::check_host_and_origin,
+    ))
 }
 
 async fn not_found(uri: Uri) -> ApiError {

@@ -1,5 +1,6 @@
 //! A job's snapshots: the list, and downloads with `Content-Length`, `ETag` (the
-//! SHA-256 the store holds) and single-range `Range` requests.
+//! SHA-256 the store holds), conditional requests and single-range `Range` requests
+//! (RFC 9110, see [`super::conditional`]).
 
 use std::io::SeekFrom;
 
@@ -11,7 +12,9 @@ use axum::Json;
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncSeekExt};
 
+use super::conditional::{self, Decision};
 use super::error::ApiError;
+use super::extract::canonical_u64;
 use super::AppState;
 use crate::store::Snapshot;
 
@@ -44,20 +47,32 @@ pub async fn download(
     headers: HeaderMap,
 ) -> Result<Response, ApiError> {
     let not_found = || ApiError::NotFound(format!("snapshot {index} of job '{id}'"));
-    let n: u32 = index.parse().map_err(|_| not_found())?;
+    let n = canonical_u32(&index).ok_or_else(not_found)?;
     let snap = s.store.get_snapshot(&id, n).await?.ok_or_else(not_found)?;
     let path = s.worker.job_dir(&id).join(&snap.path);
-    let file = tokio::fs::File::open(&path).await?;
+    // A job deleted between the row and the open leaves no file: that is a 404, as a
+    // request a moment later would get. Once open, the download survives the unlink.
+    let file = match tokio::fs::File::open(&path).await {
+        Ok(file) => file,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(not_found()),
+        Err(e) => return Err(e.into()),
+    };
     let len = file.metadata().await?.len();
     let etag = format!("\"{}\"", snap.sha256);
-    if if_none_match(&headers, &etag) {
-        return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response());
+    match conditional::decide(&headers, &etag, len) {
+        Decision::Send(range) => send(file, len, range, etag, &snap.path).await,
+        Decision::NotModified => {
+            Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response())
+        }
+        Decision::PreconditionFailed => Err(ApiError::PreconditionFailed { etag }),
+        Decision::Unsatisfiable => Err(ApiError::RangeNotSatisfiable { len }),
     }
-    let range = match headers.get(header::RANGE).and_then(|v| v.to_str().ok()) {
-        Some(text) => parse_range(text, len).map_err(|_| ApiError::RangeNotSatisfiable { len })?,
-        None => None,
-    };
-    send(file, len, range, etag, &snap.path).await
+}
+
+/// A snapshot index in canonical decimal (`0`, `17`; not `+1`, `01` or ` 1`) that fits
+/// a `u32`: one spelling per snapshot, so that caches and ETags see one resource.
+fn canonical_u32(text: &str) -> Option<u32> {
+    canonical_u64(text, u64::from(u32::MAX)).and_then(|n| u32::try_from(n).ok())
 }
 
 async fn send(
@@ -97,67 +112,28 @@ async fn send(
     Ok(response)
 }
 
-fn if_none_match(headers: &HeaderMap, etag: &str) -> bool {
-    headers
-        .get(header::IF_NONE_MATCH)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"))
-}
-
-/// A `Range` that no byte of the file satisfies (or that does not parse): a 416.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Unsatisfiable;
-
-/// A `Range: bytes=...` header against a file of `len` bytes: `Ok(Some((first, last)))`
-/// (inclusive) for one satisfiable range, `Ok(None)` to send the whole file (other units,
-/// or several ranges, which RFC 9110 lets a server ignore), `Err` for 416.
-pub fn parse_range(header: &str, len: u64) -> Result<Option<(u64, u64)>, Unsatisfiable> {
-    let Some(spec) = header.trim().strip_prefix("bytes=") else {
-        return Ok(None);
-    };
-    if spec.contains(',') {
-        return Ok(None);
-    }
-    let (first, last) = spec.split_once('-').ok_or(Unsatisfiable)?;
-    let (first, last) = (first.trim(), last.trim());
-    let range = if first.is_empty() {
-        // The final `last` bytes.
-        let n: u64 = last.parse().map_err(|_| Unsatisfiable)?;
-        if n == 0 || len == 0 {
-            return Err(Unsatisfiable);
-        }
-        (len.saturating_sub(n), len - 1)
-    } else {
-        let a: u64 = first.parse().map_err(|_| Unsatisfiable)?;
-        let b: u64 = if last.is_empty() {
-            len.saturating_sub(1)
-        } else {
-            last.parse::<u64>()
-                .map_err(|_| Unsatisfiable)?
-                .min(len.saturating_sub(1))
-        };
-        if a >= len || a > b {
-            return Err(Unsatisfiable);
-        }
-        (a, b)
-    };
-    Ok(Some(range))
-}
-
 #[cfg(test)]
 mod tests {
-    use super::{parse_range, Unsatisfiable};
+    use super::canonical_u32;
 
     #[test]
-    fn ranges() {
-        assert_eq!(parse_range("bytes=0-9", 100), Ok(Some((0, 9))));
-        assert_eq!(parse_range("bytes=90-", 100), Ok(Some((90, 99))));
-        assert_eq!(parse_range("bytes=-10", 100), Ok(Some((90, 99))));
-        assert_eq!(parse_range("bytes=50-500", 100), Ok(Some((50, 99))));
-        assert_eq!(parse_range("bytes=100-", 100), Err(Unsatisfiable));
-        assert_eq!(parse_range("bytes=9-3", 100), Err(Unsatisfiable));
-        assert_eq!(parse_range("bytes=x-3", 100), Err(Unsatisfiable));
-        assert_eq!(parse_range("bytes=0-1,5-6", 100), Ok(None));
-        assert_eq!(parse_range("items=0-1", 100), Ok(None));
+    fn snapshot_indexes_are_canonical_decimal() {
+        assert_eq!(canonical_u32("0"), Some(0));
+        assert_eq!(canonical_u32("17"), Some(17));
+        assert_eq!(canonical_u32("4294967295"), Some(u32::MAX));
+        for bad in [
+            "",
+            "+1",
+            "01",
+            "00",
+            "-1",
+            " 1",
+            "1 ",
+            "1e3",
+            "4294967296",
+            "x",
+        ] {
+            assert_eq!(canonical_u32(bad), None, "{bad}");
+        }
     }
 }

@@ -312,18 +312,21 @@ impl Store {
         Ok(())
     }
 
-    /// Diagnostics rows with `step > since_step` (all when `None`), in step order.
+    /// Diagnostics rows with `step > since_step` (all when `None`), in step order, the
+    /// first `limit` of them.
     pub async fn list_diagnostics(
         &self,
         id: &str,
         since_step: Option<u64>,
+        limit: u32,
     ) -> Result<Vec<DiagnosticsRow>, StoreError> {
         let since = since_step.map_or(-1, |s| s.min(i64::MAX as u64) as i64);
         let rows: Vec<DiagnosticsDbRow> = sqlx::query_as(
-            "SELECT row FROM diagnostics WHERE job_id = ? AND step > ? ORDER BY step",
+            "SELECT row FROM diagnostics WHERE job_id = ? AND step > ? ORDER BY step LIMIT ?",
         )
         .bind(id)
         .bind(since)
+        .bind(i64::from(limit))
         .fetch_all(&self.pool)
         .await?;
         rows.into_iter().map(DiagnosticsRow::try_from).collect()
