@@ -1270,3 +1270,66 @@ async fn hosts_and_origins_that_are_not_this_server_are_refused() {
     }
 }
 
+#[tokio::test]
+async fn the_documented_specification_is_the_catalogue_scene_by_scene() {
+    let doc: Value = serde_json::from_str(api::openapi::DOCUMENT).expect("openapi.json parses");
+    let schemas = &doc["components"]["schemas"];
+    let mapping = doc["components"]["schemas"]["RunSpec"]["discriminator"]["mapping"]
+        .as_object()
+        .expect("a discriminator mapping");
+    let catalogue = spmhd::scenes::catalogue();
+    let scenes = catalogue["scenes"].as_array().expect("scenes");
+    assert_eq!(mapping.len(), scenes.len(), "one schema per scene");
+    for scene in scenes {
+        let name = scene["name"].as_str().expect("name");
+        let variant = &schemas[format!("RunSpec_{name}")];
+        assert_eq!(
+            mapping[name],
+            format!("#/components/schemas/RunSpec_{name}"),
+            "{name}"
+        );
+        let props = &variant["properties"];
+        assert_eq!(props["scene"]["const"], name);
+        assert_eq!(variant["additionalProperties"], false, "{name}");
+        let dims: Vec<u64> = scene["dims"]
+            .as_array()
+            .expect("dims")
+            .iter()
+            .filter_map(Value::as_u64)
+            .collect();
+        assert_eq!(
+            props["dim"]["minimum"].as_u64(),
+            dims.iter().min().copied(),
+            "{name}"
+        );
+        assert_eq!(
+            props["dim"]["maximum"].as_u64(),
+            dims.iter().max().copied(),
+            "{name}"
+        );
+        // Contiguous, so that the range is exactly the scene's dimensions.
+        assert_eq!(
+            dims.len() as u64,
+            dims.iter().max().unwrap_or(&0) - dims.iter().min().unwrap_or(&0) + 1
+        );
+        let documented: BTreeSet<&str> = props["params"]["properties"]
+            .as_object()
+            .expect("params")
+            .keys()
+            .map(String::as_str)
+            .collect();
+        let params: BTreeSet<&str> = scene["params"]
+            .as_array()
+            .expect("params")
+            .iter()
+            .filter_map(|p| p["name"].as_str())
+            .collect();
+        assert_eq!(documented, params, "{name}");
+        assert_eq!(props["params"]["additionalProperties"], false, "{name}");
+        assert_eq!(
+            props.get("mhd").is_some(),
+            scene["mhd"].as_bool().expect("mhd"),
+            "{name}: mhd is documented exactly for the magnetic scenes"
+        );
+    }
+}
