@@ -113,8 +113,7 @@ pub async fn serve_with(
     config.budget = opts.limits.budget;
     config.max_running_per_owner = opts.limits.quota.jobs_running;
     let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
-    let state =
-        AppState::with_service(worker.clone(), opts.limits).with_stream_caps(opts.streams);
+    let state = AppState::with_service(worker.clone(), opts.limits).with_stream_caps(opts.streams);
     if let Some(retention) = opts.limits.retention {
         tokio::spawn(sweep(worker.clone(), retention));
     }

@@ -49,7 +49,6 @@ impl Caller {
             Caller::Token { name, .. } => Some(Some(name.clone())),
         }
     }
-
 }
 
 /// Middleware on every route: authenticates `/v1` requests, and answers 404 for a job
@@ -69,12 +68,6 @@ pub async fn authenticate(State(s): State<AppState>, mut req: Request, next: Nex
             Ok(_) => return ApiError::job_not_found(id).into_response(),
             Err(e) => return ApiError::from(e).into_response(),
         }
-    }
-    // Per-caller caps (open event streams) count a token's requests together, from
-    // wherever they come; without tokens they count by client address.
-    if let Some(name) = caller.owner() {
-        req.extensions_mut()
-            .insert(super::guard::CallerKey(format!("token:{name}")));
     }
     req.extensions_mut().insert(caller);
     next.run(req).await

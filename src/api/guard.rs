@@ -193,14 +193,20 @@ pub async fn refuse_large_bodies(request: Request, next: Next) -> Response {
     next.run(request).await
 }
 
-/// Who a request counts against for per-caller caps (SSE streams): set by the
-/// authentication layer to the token's name; without it, the peer's IP address.
+/// A key for per-caller caps (SSE streams) set by a front-end other than token
+/// authentication, e.g. a test or a proxy's identity; a token's name wins over it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CallerKey(pub String);
 
-/// The caller key of a request: its [`CallerKey`] extension, else `ip:ADDR` from the
+/// The caller key of a request: `token:NAME` for a token's caller (see
+/// [`super::auth::Caller`]), else its [`CallerKey`] extension, else `ip:ADDR` from the
 /// connection, else `local` (a request that did not come over a socket, as in tests).
 pub fn caller_key(parts: &Parts) -> String {
+    if let Some(super::auth::Caller::Token { name, .. }) =
+        parts.extensions.get::<super::auth::Caller>()
+    {
+        return format!("token:{name}");
+    }
     if let Some(CallerKey(key)) = parts.extensions.get::<CallerKey>() {
         return key.clone();
     }
