@@ -78,11 +78,26 @@ fn sound_wave_3d_converges_at_second_order_up_to_32_layers() {
     assert!(errors[2] < 1e-3, "errors {errors:?}");
 }
 
-/// The same one doubling further, where the floors above stop it (measured 2.9e-3, 6.2e-4,
-/// 5.1e-4: orders 2.2, 0.3). Slow (~20 s); run with `--ignored`.
+/// One doubling further the error stops falling (measured 5.1e-4 at 64 layers, against
+/// 6.2e-4 at 32): it sits on the two floors of the 3D test's documentation, the wave's
+/// nonlinearity (its second harmonic, 3e-4 at A = 1e-4 after one period) and the
+/// lattice's error of the wave's speed. Asserted: no better than the nonlinear floor
+/// allows, and no worse than that plus the measured lattice part.
 #[test]
-#[ignore = "at 64 layers the error reaches the nonlinear and lattice floors; see above"]
-fn sound_wave_3d_converges_at_second_order_up_to_64_layers() {
-    let (errors, orders) = errors_and_orders(3, &["kernel=m6", "courant=0.15"], [16, 32, 64]);
-    assert!(orders[1] >= 1.8, "errors {errors:?}, orders {orders:?}");
+fn sound_wave_3d_at_64_layers_stops_on_the_nonlinear_and_lattice_floors() {
+    let s = run(&runs::config(
+        "sound_wave",
+        &["dim=3", "resolution=64", "kernel=m6", "courant=0.15"],
+    ));
+    let e = s.errors["velocity_l2"];
+    println!("sound wave 3D M6 resolution 64: velocity L2 {e:.3e}");
+    assert!(
+        (NONLINEAR_FLOOR..=FLOORS_64).contains(&e),
+        "velocity L2 {e:e} outside [{NONLINEAR_FLOOR:e}, {FLOORS_64:e}]"
+    );
 }
+
+/// (gamma + 1)/2 pi A c_s t / sqrt 2 of the amplitude at t = 1, A = 1e-4.
+const NONLINEAR_FLOOR: f64 = 3e-4;
+/// The nonlinear floor plus the lattice part measured at 32 and 64 layers (~2-3e-4).
+const FLOORS_64: f64 = 7e-4;

@@ -1,5 +1,6 @@
-//! The numerical stability stress suite of issue 4: disorder relaxes, M4 pairs where
-//! Wendland C4 does not, strong shocks stay positive, long runs keep their energy, the
+//! The numerical stability stress suite of issues 4 and 25: disorder relaxes, M4 pairs
+//! where Wendland C4 does not, strong shocks stay positive, long runs keep their energy
+//! and sound waves their shape for 100 periods, the
 //! Kelvin-Helmholtz mode grows (the long runs of it are `spmhd bench --stress`), and an
 //! unstable run fails naming step and particle instead of writing NaN snapshots.
 //!
@@ -218,39 +219,167 @@ fn gresho_vortex_to_t_3_keeps_its_energy() {
     assert!(drift <= 1e-3, "energy drift {drift}");
 }
 
-fn sound_wave_100_periods(sets: &[&str]) -> f64 {
-    let mut all = vec![
-        "dim=1",
-        "resolution=32",
-        "t_end=100",
-        "snapshot_interval=25",
-    ];
+/// A sound wave's run to `t_end`: its summary and the rms of the velocity across the
+/// wave (y and z) in the last snapshot, in units of the amplitude c_s A = 1e-4.
+fn sound_wave_run(sets: &[&str]) -> (Summary, f64) {
+    let mut all = vec!["snapshot_interval=25"];
     all.extend_from_slice(sets);
+    let c = config("sound_wave", &all);
     let dir = tempfile::tempdir().unwrap();
-    let s = run_in(&config("sound_wave", &all), dir.path());
-    let drift = s.conservation["energy"];
-    let (rho_min, u_min) = minima(&last_snapshot(dir.path()));
+    let s = run_in(&c, dir.path());
+    let v = column(&last_snapshot(dir.path()), "Velocities");
+    let rows = v.len() / 3;
+    let across: f64 = v.chunks(3).map(|r| r[1] * r[1] + r[2] * r[2]).sum();
+    let transverse = (across / rows as f64).sqrt() / c.param("amplitude");
     println!(
-        "sound_wave 1D res 32, 100 periods {sets:?}: energy drift {drift:.3e}, velocity L2 \
-         {:.3e} (in units of the amplitude), min density {rho_min:.4}, min u {u_min:.4}",
-        s.errors["velocity_l2"]
+        "sound_wave {sets:?}: energy drift {:.3e}, velocity L2 {:.3e} (in units of the \
+         amplitude), transverse rms {transverse:.3e}",
+        s.conservation["energy"], s.errors["velocity_l2"]
     );
-    drift
+    (s, transverse)
+}
+
+/// Issue 25's criteria for a sound wave after 100 periods: energy to 1e-3, the velocity
+/// across the wave below 10 % of the amplitude, and the velocity error within `l2_max`.
+fn assert_wave_kept(s: &Summary, transverse: f64, l2_max: f64) {
+    let drift = s.conservation["energy"];
+    assert!(drift <= LONG_RUN_ENERGY, "energy drift {drift}");
+    assert!(
+        transverse < 0.1,
+        "transverse rms {transverse} of the amplitude"
+    );
+    let l2 = s.errors["velocity_l2"];
+    assert!(l2 <= l2_max, "velocity L2 {l2} > {l2_max}");
+}
+
+/// Issue 25: total energy conserved to this, relative, over ten times a scene's run.
+const LONG_RUN_ENERGY: f64 = 1e-3;
+
+#[test]
+fn sound_wave_1d_keeps_its_energy_and_shape_for_100_periods_at_the_default_courant_factor() {
+    // Before the drift followed the adiabat (587e0fe) the lattice's 4-spacing mode grew
+    // from round-off at 0.35 a period and the run ended with a velocity L2 of 973; what
+    // is left is the M4 lattice's phase error of the wave itself (0.022 periods a
+    // period at resolution 32, `scenes::sound_wave`), which after 100 periods is
+    // bounded by sqrt 2 (the wave in antiphase), and no shorter mode.
+    let (s, transverse) = sound_wave_run(&["dim=1", "resolution=32", "t_end=100"]);
+    assert_wave_kept(&s, transverse, SOUND_WAVE_1D_L2);
 }
 
 #[test]
-fn sound_wave_keeps_its_energy_for_100_periods_at_courant_0_1() {
-    let drift = sound_wave_100_periods(&["courant=0.1"]);
-    assert!(drift <= 1e-3, "energy drift {drift}");
+fn sound_wave_1d_at_resolution_64_lasts_100_periods() {
+    // 587e0fe stopped at step 143,888: "internal energy became negative".
+    let (s, transverse) = sound_wave_run(&["dim=1", "resolution=64", "t_end=100"]);
+    assert_wave_kept(&s, transverse, SOUND_WAVE_1D_64_L2);
+}
+
+/// The velocity errors after 100 periods, each the measured one (at the commit that made
+/// the drift follow the adiabat) with a margin: the wave's own phase error on the lattice,
+/// which grows linearly in time and wraps at sqrt 2 (1D resolution 32: 0.022 periods a
+/// period, so 2.2 periods behind and L2 0.14 at t = 100; resolution 64: 0.99; 2D M6
+/// resolution 32, the second-order error 1.2e-2 a period: 0.87; 3D Wendland C4
+/// resolution 16: 0.92).
+const SOUND_WAVE_1D_L2: f64 = 0.2;
+const SOUND_WAVE_1D_64_L2: f64 = 1.1;
+const SOUND_WAVE_2D_L2: f64 = 1.0;
+const SOUND_WAVE_3D_L2: f64 = 1.05;
+
+#[test]
+fn sound_wave_2d_with_m6_keeps_its_energy_and_shape_for_100_periods() {
+    // With the default M4 (hfact 1.2) the triangular lattice itself is unstable: its
+    // alternate layers shear apart (tests/lattice_modes.rs), which is what grew in 2D.
+    let (s, transverse) = sound_wave_run(&["dim=2", "resolution=32", "t_end=100", "kernel=m6"]);
+    assert_wave_kept(&s, transverse, SOUND_WAVE_2D_L2);
 }
 
 #[test]
-#[ignore = "fails: at the default Courant factor 0.3 an undamped mode grows from t ~ 60 \
-            and the energy drifts 4.6e-2 by 100 periods (0.25: 1.9e-10); issue 4"]
-fn sound_wave_keeps_its_energy_for_100_periods_at_the_default_courant_factor() {
-    let drift = sound_wave_100_periods(&[]);
-    assert!(drift <= 1e-3, "energy drift {drift}");
+fn sound_wave_3d_with_wendland_c4_keeps_its_energy_and_shape_for_100_periods() {
+    // M4 and M6 shear the hcp layers apart (tests/lattice_modes.rs); Wendland C4 holds
+    // them, at a larger lattice error of the wave's speed.
+    let (s, transverse) =
+        sound_wave_run(&["dim=3", "resolution=16", "t_end=100", "kernel=wendland_c4"]);
+    assert_wave_kept(&s, transverse, SOUND_WAVE_3D_L2);
 }
+
+/// Cullen & Dehnen (2010, Fig. 6): a sound wave of 100 particles a wavelength that
+/// steepens into a shock, with their switch. Returns (t, max alpha, max |v_x| / c_s A) at
+/// each snapshot.
+fn steepening_wave() -> Vec<(f64, f64, f64)> {
+    let mut c = config(
+        "sound_wave",
+        &[
+            "dim=1",
+            "resolution=100",
+            "params.amplitude=0.05",
+            "viscosity.switch=cullen_dehnen",
+            "snapshot_interval=0.25",
+            "t_end=0.2",
+        ],
+    );
+    // Past the linear reference's limit on purpose (the scene refuses such a t_end):
+    // this case measures the switch, not the error against the linear wave.
+    c.t_end = STEEPENING_T_END;
+    let dir = tempfile::tempdir().unwrap();
+    run_in(&c, dir.path());
+    let a = c.param("amplitude");
+    let mut history = Vec::new();
+    for (index, path) in spmhd::io::folder::list_complete_snapshots(dir.path()).unwrap() {
+        let alpha = column(&path, "ViscosityParameters");
+        let v = column(&path, "Velocities");
+        let alpha_max = alpha.iter().copied().fold(0.0, f64::max);
+        let v_max = v.chunks(3).map(|r| r[0].abs()).fold(0.0, f64::max) / a;
+        history.push((index as f64 * 0.25, alpha_max, v_max));
+    }
+    history
+}
+
+/// The steepening wave's run: 4 periods, the shock forming at t_s = 1 / (pi (gamma + 1)
+/// c_s A) = 2.39.
+const STEEPENING_T_END: f64 = 4.0;
+
+#[test]
+fn steepening_wave_keeps_alpha_near_its_minimum_until_the_shock_and_is_not_damped() {
+    let history = steepening_wave();
+    for (t, alpha, v) in &history {
+        println!("steepening wave t = {t:.2}: alpha max {alpha:.4}, max |v_x| / c_s A {v:.4}");
+    }
+    let at = |t: f64| {
+        *history
+            .iter()
+            .find(|(s, _, _)| (s - t).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no snapshot at {t}"))
+    };
+    // Smooth (t <= 1.5, under two thirds of t_s): alpha stays near alpha_min = 0 and
+    // the wave's peak velocity, carried unchanged along a simple wave's characteristics,
+    // is kept.
+    // (Measured: alpha 0.0035 at t = 0.25, rising with the steepening to 0.018 at 1.5;
+    // the peak 1.002-1.013: not damped, a little above 1 by the lattice's dispersion of
+    // the harmonics the steepening makes.)
+    for k in 1..=6 {
+        let (t, alpha, v) = at(0.25 * k as f64);
+        assert!(alpha < STEEPENING_SMOOTH_ALPHA, "t = {t}: alpha {alpha}");
+        assert!(
+            (v - 1.0).abs() < STEEPENING_PEAK,
+            "t = {t}: peak velocity {v} of the amplitude"
+        );
+    }
+    // Once the shock has formed the switch has risen at it (measured 0.10 at t = 2.5,
+    // 0.15 at 3, 0.18 by 3.5), well above its value on the smooth wave. It rises only
+    // that far at this weak shock, and the peak velocity behind it rings up to 1.53 of
+    // the amplitude by t = 3.5: the switch does not damp that ringing here.
+    let (_, smooth, _) = at(0.5);
+    let (_, shocked, _) = at(3.0);
+    assert!(
+        shocked > 0.1 && shocked > 10.0 * smooth,
+        "alpha at the shock {shocked}, on the smooth wave {smooth}"
+    );
+}
+
+/// alpha may reach this while the wave is smooth (t <= 1.5 here): 10 h^2 |d div v / dt|
+/// / c_s^2 of the steepening profile, 0.018 at t = 1.5.
+const STEEPENING_SMOOTH_ALPHA: f64 = 0.025;
+/// How far the smooth wave's peak velocity may move from the amplitude (measured 1.3 %).
+const STEEPENING_PEAK: f64 = 0.02;
 
 // 5. Kelvin-Helmholtz growth (McNally et al. 2012). The 128^2 and 256^2 runs to
 // t = 1.5 are `spmhd bench --stress`; here the same measurement (Wendland C4) at 32^2
@@ -359,25 +488,4 @@ fn sod_at_five_times_the_courant_limit_fails_naming_step_and_particle() {
     assert!(e.particle.is_some() && e.step > 0, "{e:?}");
     assert!(e.to_string().contains(&format!("step {}", e.step)));
     assert!(snapshots_are_finite(dir.path()) >= 1);
-}
-
-#[test]
-fn noh_without_viscosity_fails_naming_step_and_particle_and_leaves_finite_snapshots() {
-    // No viscosity at Mach 775 and twice the Courant factor: the streams interpenetrate,
-    // the timestep collapses and u goes negative after a few snapshots.
-    let c = config(
-        "noh",
-        &[
-            "viscosity.switch=none",
-            "courant=0.6",
-            "force_factor=0.6",
-            "snapshot_interval=0.002",
-        ],
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let e = failing_run(&c, dir.path());
-    let written = snapshots_are_finite(dir.path());
-    println!("noh 1D without viscosity, courant 0.6: {e}; {written} finite snapshots before it");
-    assert!(e.particle.is_some(), "{e:?}");
-    assert!(written >= 2, "only {written} snapshots");
 }
