@@ -35,6 +35,8 @@ pub enum Command {
         threads: Option<usize>,
         #[command(flatten)]
         limits: ServeLimits,
+        #[command(flatten)]
+        net: ServeNet,
         /// Serve a non-loopback --addr although the store holds no token (anyone who
         /// reaches the port can then run, read and delete every job).
         #[arg(long)]
@@ -129,6 +131,56 @@ pub struct ServeLimits {
     /// Finished jobs older than this are deleted, rows and files ("never" keeps them).
     #[arg(long, default_value = "30d", value_parser = parse_retention)]
     retention: Retention,
+}
+
+/// How `serve` holds its connections and event streams; each flag left out keeps the
+/// default of `net::NetLimits` or `api::events::StreamCaps`.
+#[derive(Debug, clap::Args)]
+pub struct ServeNet {
+    /// Open connections in total (default: a share of the descriptor limit, <= 1024).
+    #[arg(long)]
+    max_connections: Option<usize>,
+    /// Open connections from one IP address (default 128).
+    #[arg(long)]
+    max_connections_per_ip: Option<usize>,
+    /// Time a client has to send a request's head, and the keep-alive idle time.
+    #[arg(long, value_parser = parse_duration)]
+    header_timeout: Option<std::time::Duration>,
+    /// Time a client has to send a request's body.
+    #[arg(long, value_parser = parse_duration)]
+    body_timeout: Option<std::time::Duration>,
+    /// A name (or name:port) besides the listening address that requests may carry as
+    /// Host and Origin, e.g. a reverse proxy's public name; repeatable.
+    #[arg(long)]
+    allowed_host: Vec<String>,
+    /// Open event streams in total (default 256).
+    #[arg(long)]
+    max_streams: Option<usize>,
+    /// Open event streams of one caller (default 16).
+    #[arg(long)]
+    max_streams_per_caller: Option<usize>,
+}
+
+impl ServeNet {
+    fn limits(&self) -> crate::net::NetLimits {
+        let d = crate::net::NetLimits::default();
+        crate::net::NetLimits {
+            max_connections: self.max_connections.unwrap_or(d.max_connections),
+            max_connections_per_ip: self
+                .max_connections_per_ip
+                .unwrap_or(d.max_connections_per_ip),
+            header_read_timeout: self.header_timeout.unwrap_or(d.header_read_timeout),
+            body_read_timeout: self.body_timeout.unwrap_or(d.body_read_timeout),
+        }
+    }
+
+    fn streams(&self) -> crate::api::events::StreamCaps {
+        let d = crate::api::events::StreamCaps::default();
+        crate::api::events::StreamCaps {
+            total: self.max_streams.unwrap_or(d.total),
+            per_caller: self.max_streams_per_caller.unwrap_or(d.per_caller),
+        }
+    }
 }
 
 /// `--retention`: a duration, or never.
@@ -324,6 +376,7 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
             workers,
             threads,
             limits,
+            net,
             insecure_open,
         } => {
             let workers = workers.max(1);
@@ -336,10 +389,9 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 threads,
                 limits: limits.service(),
                 insecure_open,
-                // Defaults until `serve` has flags for them (issue 31).
-                net: Default::default(),
-                streams: Default::default(),
-                allowed_hosts: Vec::new(),
+                net: net.limits(),
+                streams: net.streams(),
+                allowed_hosts: net.allowed_host,
             })
         }
         Command::Token { command } => token(command),
