@@ -382,8 +382,9 @@ fn advance(
 }
 
 /// Fails the step if the run has passed a budget, or if the snapshot it is about to
-/// write would take its folder past the byte budget (judged by its largest snapshot so
-/// far: every snapshot of a run has the same particles and columns).
+/// write would take its folder past the byte budget. Every snapshot of a run has the
+/// same particles and columns, so the next one's size is judged from the largest so far,
+/// with room for deflate doing worse on it ([`SNAPSHOT_SIZE_MARGIN`]).
 fn check_budget(
     budget: &Budget,
     particle_steps: u64,
@@ -391,7 +392,13 @@ fn check_budget(
     watch: &Watch<'_>,
     writing: bool,
 ) -> Result<(), BudgetExceeded> {
-    let next = if writing { watch.largest } else { 0 };
+    let next = if writing {
+        watch
+            .largest
+            .saturating_add(watch.largest / SNAPSHOT_SIZE_MARGIN)
+    } else {
+        0
+    };
     let over = [
         (
             "particle_steps",
@@ -410,6 +417,10 @@ fn check_budget(
         None => Ok(()),
     }
 }
+
+/// A snapshot is taken to be at most a quarter (1 / this) larger than the largest before
+/// it: the particles and columns are the same, only how well they compress changes.
+const SNAPSHOT_SIZE_MARGIN: u64 = 4;
 
 /// Remembers a stop asked for in answer to any event, so that the run ends after the
 /// step in which it was asked, and counts the bytes of the run's snapshots.
