@@ -716,12 +716,31 @@ mod integral {
     use std::fmt;
     use std::marker::PhantomData;
 
+    /// `null` is absent, as for every other optional field.
     pub fn option<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
     where
         D: Deserializer<'de>,
         T: TryFrom<u64>,
     {
-        d.deserialize_any(Integral(PhantomData)).map(Some)
+        d.deserialize_option(Optional(PhantomData))
+    }
+
+    struct Optional<T>(PhantomData<T>);
+
+    impl<'de, T: TryFrom<u64>> Visitor<'de> for Optional<T> {
+        type Value = Option<T>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a non-negative integer or null")
+        }
+        fn visit_none<E: Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+        fn visit_unit<E: Error>(self) -> Result<Option<T>, E> {
+            Ok(None)
+        }
+        fn visit_some<D: Deserializer<'de>>(self, d: D) -> Result<Option<T>, D::Error> {
+            d.deserialize_any(Integral(PhantomData)).map(Some)
+        }
     }
 
     struct Integral<T>(PhantomData<T>);
@@ -997,6 +1016,8 @@ mod tests {
     fn integer_fields_take_integral_numbers_only() {
         let c = resolve(json!({"scene": "sod", "resolution": 1019.0, "dim": 1.0})).unwrap();
         assert_eq!((c.resolution, c.dim), (1019, 1));
+        let c = resolve(json!({"scene": "sod", "resolution": null, "dim": null})).unwrap();
+        assert_eq!((c.resolution, c.dim), (400, 1), "null is absent");
         for bad in [json!(1019.5), json!(-3), json!(4294967296u64), json!("64")] {
             let e = resolve(json!({"scene": "sod", "resolution": bad})).unwrap_err();
             assert_eq!(
