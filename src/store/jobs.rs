@@ -45,22 +45,19 @@ impl Store {
         config: &RunConfig,
         owner: Option<&str>,
     ) -> Result<Job, StoreError> {
-        let id = uuid::Uuid::new_v4().to_string();
-        let sql = format!(
-            "INSERT INTO jobs (id, status, spec, created_at, owner) \
-             VALUES (?, 'queued', ?, ?, ?) RETURNING {JOB_COLUMNS}"
-        );
-        let row: JobRow = sqlx::query_as(&sql)
-            .bind(&id)
-            .bind(to_json(config)?)
-            .bind(now_ms())
-            .bind(owner)
-            .fetch_one(&self.pool)
-            .await?;
-        row.try_into()
+        match self
+            .create_job_within(config, owner, u32::MAX, u32::MAX)
+            .await?
+        {
+            Created::Job(job) => Ok(*job),
+            // Only with 2^32 jobs queued: an error rather than a panic.
+            Created::QueueFull | Created::OwnerQueueFull => {
+                Err(StoreError::Encode("the queue is full".into()))
+            }
+        }
     }
 
-    /// Queues a job as [`Store::create_job`] does, unless the queue already holds
+    /// Queues a job running `config` for `owner`, unless the queue already holds
     /// `max_queued` jobs, or `owner` already has `max_queued_per_owner` queued: checked
     /// and inserted in one statement, so that concurrent submissions cannot overshoot.
     pub async fn create_job_within(
