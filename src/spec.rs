@@ -340,8 +340,13 @@ impl RunSpec {
         check_lattice_size(resolution, dim, limits)?;
         let t_end = self.t_end.unwrap_or(d.t_end);
         positive("t_end", t_end)?;
-        let kernel = self.kernel.unwrap_or(KernelKind::M4);
-        let hfact = self.hfact.unwrap_or(default_hfact(kernel));
+        let (scene_kernel, scene_hfact) = scene.kernel(dim);
+        let kernel = self.kernel.unwrap_or(scene_kernel);
+        let hfact = self.hfact.unwrap_or(if kernel == scene_kernel {
+            scene_hfact
+        } else {
+            default_hfact(kernel)
+        });
         within("hfact", hfact, bounds::HFACT)?;
 
         let eos = resolve_eos(self.eos.as_ref(), d.eos)?;

@@ -81,7 +81,9 @@ fn m4_close_packed_layers_shear_apart_at_the_default_hfact_in_2d_and_3d() {
 #[test]
 fn m6_layers_shear_apart_slowly_in_3d_and_wendland_c4_layers_hold() {
     // M6 (hfact 1.0) at four layers a wave: -0.42, the runs' 0.64 per unit time.
-    let m6 = shear_omega2(&wave(3, 16, "m6"), 4.0);
+    let mut at_1 = wave(3, 16, "m6");
+    at_1.hfact = 1.0;
+    let m6 = shear_omega2(&at_1, 4.0);
     println!("M6 hfact 1.0, 3D shear at 4 layers a wave: omega^2 {m6:.4}");
     assert!((0.55..0.75).contains(&(-m6).sqrt()), "M6 omega^2 {m6}");
     // Wendland C4 (hfact 1.3): every shear from 2 to 8 waves is stable (0.98 .. 6.31).
@@ -89,5 +91,38 @@ fn m6_layers_shear_apart_slowly_in_3d_and_wendland_c4_layers_hold() {
         let w = shear_omega2(&wave(3, 16, "wendland_c4"), k);
         println!("Wendland C4, 3D shear at k = {k}: omega^2 {w:.4}");
         assert!(w > 0.5, "k = {k}: omega^2 {w}");
+    }
+}
+
+/// The slowest growth a run of 100 periods can carry: exp(100 sqrt(-omega^2)) <= e^10
+/// from round-off (1e-16 of the amplitude) stays far below it.
+const SLOW_GROWTH_OMEGA2: f64 = -0.01;
+
+#[test]
+fn the_scenes_m6_holds_every_shear_of_its_layers_in_2d_and_3d() {
+    // The sound wave's defaults: M6 at hfact 1.0 in 2D, 1.1 in 3D (where 1.0 shears).
+    // Measured: 2D -0.0036 and -0.0080 at k = 1 and 2 (the longest shears, e^6 and e^9
+    // in 100 periods), 0.06 to 6.5 above; 3D 0.07 to 1.2.
+    for (dim, resolution, ks) in [
+        (2, 32, &[1.0, 2.0, 4.0, 8.0, 12.0, 16.0][..]),
+        (3, 16, &[1.0, 2.0, 3.0, 4.0, 6.0, 8.0]),
+    ] {
+        let c = runs::config(
+            "sound_wave",
+            &[
+                format!("dim={dim}"),
+                format!("resolution={resolution}"),
+                "params.amplitude=1e-8".to_string(),
+            ],
+        );
+        assert_eq!(c.kernel, spmhd::spec::KernelKind::M6);
+        for &k in ks {
+            let w = shear_omega2(&c, k);
+            println!(
+                "{dim}D M6 hfact {}, shear at k = {k}: omega^2 {w:.4}",
+                c.hfact
+            );
+            assert!(w > SLOW_GROWTH_OMEGA2, "{dim}D k = {k}: omega^2 {w}");
+        }
     }
 }

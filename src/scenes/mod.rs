@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 
 use crate::engine::state::{InitialConditions, ParticleState};
-use crate::spec::{RunConfig, SceneDefaults, SpecError, Timestepping};
+use crate::spec::{default_hfact, KernelKind, RunConfig, SceneDefaults, SpecError, Timestepping};
 
 pub mod lattice;
 pub mod reference;
@@ -30,6 +30,12 @@ pub trait Scene: Sync {
         false
     }
     fn defaults(&self, dim: u8) -> SceneDefaults;
+    /// The kernel a run gets unless it names one, with the hfact that kernel gets here
+    /// unless the run names one: M4 at hfact 1.2 everywhere but where a scene's lattice is
+    /// measured to need another (`sound_wave`).
+    fn kernel(&self, _dim: u8) -> (KernelKind, f64) {
+        (KernelKind::M4, default_hfact(KernelKind::M4))
+    }
     /// The timestepping a run gets unless it asks: block steps where they are measured
     /// to keep the global steps' accuracy and save work (`sedov`), global elsewhere (the
     /// scenes whose particles all share one step gain nothing from blocks).

@@ -34,6 +34,15 @@
 //! about 3e-4 of it is the wave's nonlinearity at A = 1e-4 (a second harmonic the linear
 //! reference lacks; 4.2e-4 remains at A = 1e-6), the rest this lattice error.
 //!
+//! The kernel in 2D and 3D is M6, for the lattice's stability as well as its accuracy: a
+//! shear of the close-packed layers (alternate layers sliding across the wave) has
+//! omega^2 < 0 for M4 at hfact 1.2 (2D -2.1, 3D -7.5: the layers shear apart at 1.5 and 3
+//! per unit time from round-off, whatever the step) and, slowly, for M6 at hfact 1.0 in
+//! 3D (-0.42). M6 holds every such shear at hfact 1.0 in 2D and at 1.1 in 3D
+//! (`tests/lattice_modes.rs`), and the wave holds there for 100 periods
+//! (`tests/stress.rs`); at 1.1 in 2D the wave's lattice error is larger (velocity L2
+//! 3.1e-3 at resolution 128, against 6.3e-4 at 1.0), in 3D it is not (5.1e-4 at 32).
+//!
 //! Errors, normalised by the amplitude so that they are relative (the exact solution is
 //! f(x - c_s t) with f the initial profile):
 //! - `velocity_l2` = sqrt(mean_i (v_x,i - c_s A sin 2 pi (x_i - c_s t))^2) / (c_s A);
@@ -47,7 +56,9 @@ use std::f64::consts::PI;
 use super::stretch::invert_cumulative;
 use super::{lattice, Param, Scene};
 use crate::engine::state::{Domain, InitialConditions, ParticleState};
-use crate::spec::{Eos, RunConfig, SceneDefaults, SpecError, Viscosity, ViscositySwitch};
+use crate::spec::{
+    Eos, KernelKind, RunConfig, SceneDefaults, SpecError, Viscosity, ViscositySwitch,
+};
 
 pub struct SoundWave;
 
@@ -60,6 +71,11 @@ pub const SLAB: usize = 8;
 const PACKING: lattice::Packing = lattice::Packing::ClosePacked;
 
 const RHO0: f64 = 1.0;
+
+/// The kernel and hfact of the close-packed lattices in 2D and in 3D: M6 at the smallest
+/// hfact at which it holds every shear of the layers (see the module documentation).
+const LATTICE_KERNEL_2D: (KernelKind, f64) = (KernelKind::M6, 1.0);
+const LATTICE_KERNEL_3D: (KernelKind, f64) = (KernelKind::M6, 1.1);
 
 const PARAMS: &[Param] = &[Param {
     name: "amplitude",
@@ -87,6 +103,13 @@ impl Scene for SoundWave {
             viscosity: Viscosity::with_switch(ViscositySwitch::None),
             alpha_u: 0.0,
             snapshot_interval: 0.25,
+        }
+    }
+    fn kernel(&self, dim: u8) -> (KernelKind, f64) {
+        match dim {
+            1 => (KernelKind::M4, crate::spec::default_hfact(KernelKind::M4)),
+            2 => LATTICE_KERNEL_2D,
+            _ => LATTICE_KERNEL_3D,
         }
     }
     fn params(&self) -> &'static [Param] {
