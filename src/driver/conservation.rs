@@ -5,7 +5,9 @@
 //!   no work, and periodic images exchange none).
 //! - `momentum`: |P - P0| / sum_i m_i |v_i|, where no particle is held fixed: pair forces
 //!   are antisymmetric and periodic and open axes are both invariant under translation.
-//!   Walls of fixed particles take up momentum, so runs with walls leave it out.
+//!   Walls of fixed particles take up momentum, so runs with walls leave it out; so do
+//!   MHD runs with the Borve correction, whose force -B_a (div B)_a is no pair force
+//!   (it is what keeps the tensile instability away, at that price).
 //! - `angular_momentum`: |L - L0| / sum_i m_i |v_i| |x_i| over the components L_k whose
 //!   plane (the two other axes) lies in the run's dimensions with both axes open and no
 //!   walls: a periodic box is not invariant under rotation (pairs across its faces exert
@@ -20,6 +22,8 @@ use crate::engine::state::{Domain, ParticleState, Totals};
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
+const BORVE: &str = "the Borve correction's force -B (div B) is not a pair force";
+
 /// What the block holds: drifts of the conserved quantities, reasons for the others.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Conservation {
@@ -27,11 +31,12 @@ pub struct Conservation {
     pub left_out: BTreeMap<String, String>,
 }
 
-/// The block for a run of `dim` dimensions in `domain`, from its initial totals, its
-/// final totals and its final state.
+/// The block for a run of `dim` dimensions in `domain` (`borve` if it has the Borve
+/// correction), from its initial totals, its final totals and its final state.
 pub fn measure(
     dim: u8,
     domain: &Domain,
+    borve: bool,
     initial: &Totals,
     now: &Totals,
     state: &ParticleState,
@@ -45,12 +50,9 @@ pub fn measure(
     );
     let (p_scale, l_scale) = scales(state);
     let walls = state.fixed.iter().any(|&f| f);
-    if walls {
-        c.left_out.insert(
-            "momentum".to_string(),
-            "walls of fixed particles exert forces on the fluid and take up its momentum"
-                .to_string(),
-        );
+    if let Some(reason) = momentum_breaker(walls, borve) {
+        c.left_out
+            .insert("momentum".to_string(), reason.to_string());
     } else {
         let all = [0, 1, 2];
         c.drifts.insert(
@@ -60,7 +62,8 @@ pub fn measure(
     }
     let mut kept = Vec::new();
     for k in 0..3 {
-        match rotation_breaker(dim, domain, walls, k) {
+        let borve_torque = || borve.then(|| BORVE.to_string());
+        match rotation_breaker(dim, domain, walls, k).or_else(borve_torque) {
             None => kept.push(k),
             Some(reason) => {
                 c.left_out
@@ -89,6 +92,17 @@ pub fn measure(
         );
     }
     c
+}
+
+/// Why no momentum (nor angular momentum) is conserved, if it is not.
+fn momentum_breaker(walls: bool, borve: bool) -> Option<&'static str> {
+    if walls {
+        Some("walls of fixed particles exert forces on the fluid and take up its momentum")
+    } else if borve {
+        Some(BORVE)
+    } else {
+        None
+    }
 }
 
 /// Why L_k (rotation in the plane of the two other axes) is not conserved, if it is not.
@@ -187,11 +201,29 @@ mod tests {
             totals([0.0; 3], [0.0; 3]),
             totals([1e-3, 0.0, 0.0], [0.5; 3]),
         );
-        let c = measure(2, &domain([true, true, false]), &t0, &t1, &state(false));
+        let c = measure(
+            2,
+            &domain([true, true, false]),
+            false,
+            &t0,
+            &t1,
+            &state(false),
+        );
         assert_eq!(c.drifts["momentum"], 1e-3);
         assert!(!c.drifts.contains_key("angular_momentum"));
         let why = &c.left_out["angular_momentum"];
         assert!(why.contains("periodic along x, y"), "{why}");
+    }
+
+    #[test]
+    fn the_borve_correction_leaves_momentum_out_and_keeps_energy() {
+        let (t0, t1) = (totals([0.0; 3], [0.0; 3]), totals([1e-3; 3], [0.5; 3]));
+        let c = measure(2, &domain([false; 3]), true, &t0, &t1, &state(false));
+        assert!(c.drifts.contains_key("energy"));
+        assert!(!c.drifts.contains_key("momentum"));
+        assert!(!c.drifts.contains_key("angular_momentum"));
+        assert!(c.left_out["momentum"].contains("Borve"));
+        assert!(c.left_out["angular_momentum"].contains("Borve"));
     }
 
     #[test]
@@ -201,14 +233,14 @@ mod tests {
             totals([0.0; 3], [0.0; 3]),
             totals([0.0; 3], [7.0, 7.0, 0.002]),
         );
-        let c = measure(2, &domain([false; 3]), &t0, &t1, &state(false));
+        let c = measure(2, &domain([false; 3]), false, &t0, &t1, &state(false));
         let scale = (0.1f64 * 0.1 + 0.2 * 0.2).sqrt();
         assert!((c.drifts["angular_momentum"] - 0.002 / scale).abs() < 1e-15);
         assert!(c.left_out.contains_key("angular_momentum.x"));
         assert!(c.left_out.contains_key("angular_momentum.y"));
         assert!(!c.left_out.contains_key("angular_momentum.z"));
         // 3D, open: all three.
-        let c = measure(3, &domain([false; 3]), &t0, &t1, &state(false));
+        let c = measure(3, &domain([false; 3]), false, &t0, &t1, &state(false));
         assert!(c.left_out.is_empty(), "{:?}", c.left_out);
     }
 
@@ -218,7 +250,14 @@ mod tests {
             totals([0.0; 3], [0.0; 3]),
             totals([0.99, 0.0, 0.0], [0.0; 3]),
         );
-        let c = measure(3, &domain([false, true, true]), &t0, &t1, &state(true));
+        let c = measure(
+            3,
+            &domain([false, true, true]),
+            false,
+            &t0,
+            &t1,
+            &state(true),
+        );
         assert_eq!(c.drifts.keys().collect::<Vec<_>>(), ["energy"]);
         assert!(c.left_out["momentum"].contains("walls"));
         assert!(c.left_out.contains_key("angular_momentum"));
@@ -227,7 +266,14 @@ mod tests {
     #[test]
     fn a_1d_run_has_no_rotation() {
         let t = totals([0.0; 3], [0.0; 3]);
-        let c = measure(1, &domain([true, false, false]), &t, &t, &state(false));
+        let c = measure(
+            1,
+            &domain([true, false, false]),
+            false,
+            &t,
+            &t,
+            &state(false),
+        );
         assert_eq!(c.left_out["angular_momentum"], "a 1D run has no rotation");
         assert_eq!(c.drifts["momentum"], 0.0);
     }

@@ -506,7 +506,8 @@ fn summarise(
     let clock = run.sim.clock();
     let state = run.sim.state();
     let now: Totals = run.sim.totals();
-    let c = conservation::measure(config.dim, &run.domain, &run.initial, &now, &state);
+    let borve = config.mhd.is_some_and(|m| m.borve);
+    let c = conservation::measure(config.dim, &run.domain, borve, &run.initial, &now, &state);
     Summary {
         scene: config.scene.clone(),
         dim: config.dim,
