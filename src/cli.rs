@@ -89,9 +89,10 @@ pub enum Command {
         /// Run nothing: rewrite results.md and the PNGs from --out/results.json.
         #[arg(long)]
         redraw: bool,
-        /// The long cases of the stress suite (Kelvin-Helmholtz growth at 128^2 and
-        /// 256^2, conductivity on and off) instead of a sweep; writes stress.json and
-        /// stress.md. With --quick, 32^2 and 64^2.
+        /// The long cases of the stress suite instead of a sweep: Kelvin-Helmholtz growth
+        /// at 128^2 and 256^2, conductivity on and off, then every scene's long run (ten
+        /// times its standard run, energy drift against its bound); writes stress.json and
+        /// stress.md. With --quick, 32^2 and 64^2 and the long runs' short versions.
         #[arg(long, conflicts_with = "redraw")]
         stress: bool,
     },

@@ -10,6 +10,7 @@
 use std::path::Path;
 use std::time::Instant;
 
+use spmhd::bench::long_runs::{self, LongResult};
 use spmhd::bench::stress::{
     run_kh, sample_at, KhCase, KhReference, KhResult, KH_QUICK_GRID_CELLS, KH_WINDOW,
 };
@@ -201,22 +202,64 @@ fn sedov_blasts_in_2d_and_3d_stay_positive_and_finite() {
 
 // 4. Long runs.
 
-#[test]
-fn gresho_vortex_to_t_3_keeps_its_energy() {
-    let c = config(
-        "gresho",
-        &["resolution=32", "t_end=3", "snapshot_interval=1"],
-    );
+/// The short version of the long run `name` (`spmhd::bench::long_runs`): it finishes,
+/// within its energy bound.
+fn long_run(name: &str) -> LongResult {
+    let case = long_runs::long_run(name).expect("a long run of the suite");
     let dir = tempfile::tempdir().unwrap();
-    let s = run_in(&c, dir.path());
-    let drift = s.conservation["energy"];
-    let (rho_min, u_min) = minima(&last_snapshot(dir.path()));
+    let r = runs::pool(2)
+        .install(|| long_runs::run_long(case, true, dir.path(), &mut ()))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
     println!(
-        "gresho res 32 t = 3: energy drift {drift:.3e}, velocity L1 {:.3e}, min density \
-         {rho_min:.3e}, min u {u_min:.3e}",
-        s.errors["velocity_l1"]
+        "{name} {:?}: {} particles, {} steps, {:.1} s, energy drift {:.3e} (bound {:.0e}), \
+         errors {:?}",
+        r.sets, r.particles, r.steps, r.wall_s, r.energy_drift, r.energy_bound, r.errors
     );
-    assert!(drift <= 1e-3, "energy drift {drift}");
+    assert!(
+        r.energy_kept(),
+        "{name}: energy drift {:e} above {:e}",
+        r.energy_drift,
+        r.energy_bound
+    );
+    r
+}
+
+#[test]
+fn gresho_vortex_to_t_10_keeps_its_energy() {
+    long_run("gresho");
+}
+
+#[test]
+fn kelvin_helmholtz_to_t_5_keeps_its_energy() {
+    long_run("kelvin_helmholtz");
+}
+
+#[test]
+fn random_boxes_to_t_10_keep_their_energy() {
+    long_run("random_box_2d");
+    long_run("random_box_3d");
+}
+
+#[test]
+fn field_loop_for_10_crossings_keeps_its_energy_and_most_of_its_field() {
+    let r = long_run("field_loop");
+    let kept = r.errors["e_mag_ratio"];
+    assert!(kept >= FIELD_LOOP_KEPT, "magnetic energy kept {kept}");
+}
+
+/// The field loop's magnetic energy after 10 crossings at resolution 32, as a fraction of
+/// the initial: measured 0.978 (at 64: 0.949 over 5 of its crossings).
+const FIELD_LOOP_KEPT: f64 = 0.95;
+
+#[test]
+fn alfven_waves_for_20_periods_keep_their_energy_within_the_steps_error() {
+    long_run("alfven_wave_2d");
+    long_run("alfven_wave_3d");
+}
+
+#[test]
+fn orszag_tang_to_t_2_keeps_its_energy_within_the_borve_terms_work() {
+    long_run("orszag_tang");
 }
 
 /// A sound wave's run to `t_end`: its summary and the rms of the velocity across the
@@ -276,28 +319,26 @@ fn sound_wave_1d_at_resolution_64_lasts_100_periods() {
 /// The velocity errors after 100 periods, each the measured one (at the commit that made
 /// the drift follow the adiabat) with a margin: the wave's own phase error on the lattice,
 /// which grows linearly in time and wraps at sqrt 2 (1D resolution 32: 0.022 periods a
-/// period, so 2.2 periods behind and L2 0.14 at t = 100; resolution 64: 0.99; 2D M6
-/// resolution 32, the second-order error 1.2e-2 a period: 0.87; 3D Wendland C4
-/// resolution 16: 0.92).
+/// period, so 2.2 periods behind and L2 0.14 at t = 100; resolution 64: 0.99; 2D
+/// resolution 32, the second-order error 1.2e-2 a period: 0.87; 3D resolution 16: 0.49).
 const SOUND_WAVE_1D_L2: f64 = 0.2;
 const SOUND_WAVE_1D_64_L2: f64 = 1.1;
 const SOUND_WAVE_2D_L2: f64 = 1.0;
-const SOUND_WAVE_3D_L2: f64 = 1.05;
+const SOUND_WAVE_3D_L2: f64 = 0.6;
 
 #[test]
-fn sound_wave_2d_with_m6_keeps_its_energy_and_shape_for_100_periods() {
-    // With the default M4 (hfact 1.2) the triangular lattice itself is unstable: its
-    // alternate layers shear apart (tests/lattice_modes.rs), which is what grew in 2D.
-    let (s, transverse) = sound_wave_run(&["dim=2", "resolution=32", "t_end=100", "kernel=m6"]);
+fn sound_wave_2d_keeps_its_energy_and_shape_for_100_periods() {
+    // With M4 (hfact 1.2) the triangular lattice itself is unstable: its alternate layers
+    // shear apart (tests/lattice_modes.rs); the scene's M6 at hfact 1.0 holds them.
+    let (s, transverse) = sound_wave_run(&["dim=2", "resolution=32", "t_end=100"]);
     assert_wave_kept(&s, transverse, SOUND_WAVE_2D_L2);
 }
 
 #[test]
-fn sound_wave_3d_with_wendland_c4_keeps_its_energy_and_shape_for_100_periods() {
-    // M4 and M6 shear the hcp layers apart (tests/lattice_modes.rs); Wendland C4 holds
-    // them, at a larger lattice error of the wave's speed.
-    let (s, transverse) =
-        sound_wave_run(&["dim=3", "resolution=16", "t_end=100", "kernel=wendland_c4"]);
+fn sound_wave_3d_keeps_its_energy_and_shape_for_100_periods() {
+    // M4 (hfact 1.2) and M6 at hfact 1.0 shear the hcp layers apart
+    // (tests/lattice_modes.rs); the scene's M6 at hfact 1.1 holds them.
+    let (s, transverse) = sound_wave_run(&["dim=3", "resolution=16", "t_end=100"]);
     assert_wave_kept(&s, transverse, SOUND_WAVE_3D_L2);
 }
 

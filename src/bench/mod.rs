@@ -12,6 +12,7 @@
 //! removed afterwards unless `--keep`), `spec` and `scenes`; never touches the engine's
 //! internals, so it measures exactly what `spmhd run` would.
 
+pub mod long_runs;
 pub mod plot;
 pub mod report;
 pub mod stress;
@@ -176,28 +177,58 @@ pub struct StressReport {
     #[serde(default)]
     pub kelvin_helmholtz_reference: stress::KhReference,
     pub kelvin_helmholtz: Vec<stress::KhResult>,
+    /// Absent from files written before the long runs joined the suite.
+    #[serde(default)]
+    pub long_runs: Vec<long_runs::LongResult>,
 }
 
 impl StressReport {
     /// What `stress.md` holds.
     pub fn markdown(&self) -> String {
-        stress::kh_markdown(&self.kelvin_helmholtz_reference, &self.kelvin_helmholtz)
+        let kh = stress::kh_markdown(&self.kelvin_helmholtz_reference, &self.kelvin_helmholtz);
+        format!("{kh}\n{}", long_runs::long_markdown(&self.long_runs))
     }
 }
 
-/// `spmhd bench --stress`: computes the grid reference once ([`stress::KhReference`],
-/// [`stress::kh_grid_cells`] a side), then runs the long stress cases ([`stress`]) one
-/// after another on one pool, with the same progress bar as a sweep, and writes
-/// `stress.json` and `stress.md` into `--out`. A case that fails ends the suite with
-/// its error.
+/// `spmhd bench --stress`: the Kelvin-Helmholtz growth cases against a grid reference
+/// computed once ([`stress::KhReference`], [`stress::kh_grid_cells`] a side), then the
+/// long runs of every scene ([`long_runs`]), one after another on one pool with a
+/// progress bar, and writes `stress.json` and `stress.md` into `--out`. A case that
+/// fails ends the suite with its error; a long run past its energy bound is reported
+/// in the table.
 pub fn run_stress(options: &Options) -> Result<StressReport, BenchError> {
     let out = &options.out;
     let pool = prepare(options, STRESS_JSON)?;
+    let started = Instant::now();
+    let (reference, kelvin_helmholtz) = stress_kelvin_helmholtz(options, &pool)?;
+    let long_runs = stress_long_runs(options, &pool)?;
+    let report = StressReport {
+        command: options.command.clone(),
+        git_revision: crate::git_revision().to_string(),
+        profile: build_profile(),
+        threads: pool.current_num_threads(),
+        total_wall_s: started.elapsed().as_secs_f64(),
+        kelvin_helmholtz_reference: reference,
+        kelvin_helmholtz,
+        long_runs,
+    };
+    let json_path = out.join(STRESS_JSON);
+    let json = serde_json::to_string_pretty(&report)?;
+    std::fs::write(&json_path, json + "\n").map_err(io_error(&json_path))?;
+    let md_path = out.join(STRESS_MD);
+    std::fs::write(&md_path, report.markdown()).map_err(io_error(&md_path))?;
+    Ok(report)
+}
+
+/// The Kelvin-Helmholtz part of the stress suite: the grid reference and the cases.
+fn stress_kelvin_helmholtz(
+    options: &Options,
+    pool: &rayon::ThreadPool,
+) -> Result<(stress::KhReference, Vec<stress::KhResult>), BenchError> {
     let cases = stress::kh_cases(options.quick);
     // Particles x resolution, as for a sweep: the steps grow with resolution.
     let weight = |c: &stress::KhCase| u64::from(c.resolution).pow(3);
     let bar = progress_bar(cases.iter().map(weight).sum());
-    let started = Instant::now();
     let cells = stress::kh_grid_cells(options.quick);
     let t_end = cases.iter().map(|c| c.t_end).fold(0.0, f64::max);
     bar.set_message(format!("grid reference {cells}^2"));
@@ -221,7 +252,7 @@ pub fn run_stress(options: &Options) -> Result<StressReport, BenchError> {
             if case.conductivity { "cond" } else { "nocond" }
         );
         bar.set_message(name.clone());
-        let dir = out.join("runs").join(&name);
+        let dir = options.out.join("runs").join(&name);
         let mut observer = RunProgress {
             bar: &bar,
             base: done,
@@ -252,21 +283,44 @@ pub fn run_stress(options: &Options) -> Result<StressReport, BenchError> {
         results.push(result);
     }
     finish(bar, options);
-    let report = StressReport {
-        command: options.command.clone(),
-        git_revision: crate::git_revision().to_string(),
-        profile: build_profile(),
-        threads: pool.current_num_threads(),
-        total_wall_s: started.elapsed().as_secs_f64(),
-        kelvin_helmholtz_reference: reference,
-        kelvin_helmholtz: results,
-    };
-    let json_path = out.join(STRESS_JSON);
-    let json = serde_json::to_string_pretty(&report)?;
-    std::fs::write(&json_path, json + "\n").map_err(io_error(&json_path))?;
-    let md_path = out.join(STRESS_MD);
-    std::fs::write(&md_path, report.markdown()).map_err(io_error(&md_path))?;
-    Ok(report)
+    Ok((reference, results))
+}
+
+/// The long runs of the stress suite, their full versions (short ones with `--quick`).
+fn stress_long_runs(
+    options: &Options,
+    pool: &rayon::ThreadPool,
+) -> Result<Vec<long_runs::LongResult>, BenchError> {
+    let cases = long_runs::LONG_RUNS;
+    let bar = progress_bar(cases.len() as u64);
+    let mut results = Vec::new();
+    for (done, case) in cases.iter().enumerate() {
+        bar.set_message(case.name);
+        let dir = options.out.join("runs").join(case.name);
+        let mut observer = RunProgress {
+            bar: &bar,
+            base: done as u64,
+            weight: 1,
+        };
+        let result = pool.install(|| long_runs::run_long(case, options.quick, &dir, &mut observer));
+        if !options.keep {
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+        let result = result.map_err(|e| BenchError::Stress(format!("{}: {e}", case.name)))?;
+        let line = format!(
+            "{}: {} particles, {} steps, {:.1} s, energy drift {:.2e} (bound {:.0e})",
+            case.name,
+            result.particles,
+            result.steps,
+            result.wall_s,
+            result.energy_drift,
+            result.energy_bound
+        );
+        log(&bar, line);
+        results.push(result);
+    }
+    finish(bar, options);
+    Ok(results)
 }
 
 /// The cargo profile this binary was built in, from the folder cargo put it in

@@ -628,56 +628,25 @@ mod tests {
         assert!(rate(&fine, whole) < -0.05, "{}", rate(&fine, whole));
     }
 
-    /// The grid solution at 256^2 and 512^2 (and 1024^2 if 512^2 takes under three
-    /// minutes) against the linear reference, A = 0.01 to t = 2:
-    /// `cargo test --release --lib -- --ignored --nocapture grid_reference_table`.
+    /// The grid reference converges in the growth rate over the linear phase
+    /// (0.5 <= t <= 1): measured 2.775, 2.980 and 3.010 at 64^2, 128^2 and 256^2 (3.013
+    /// at 512^2 and 1024^2), so each doubling takes the rate at least four times closer
+    /// (second order or better), and 256^2 is within 0.5% of the converged rate that
+    /// `spmhd bench --stress` uses.
     #[test]
-    #[ignore = "a release-profile measurement of minutes; prints, asserts nothing"]
-    fn grid_reference_table() {
-        let (amplitude, t_end, every) = (0.01, 2.0, 0.1);
-        struct Run {
-            n: usize,
-            wall: f64,
-            history: Vec<(f64, f64)>,
-        }
-        let mut runs: Vec<Run> = Vec::new();
-        for n in [256, 512, 1024] {
-            if n == 1024 && runs.last().is_some_and(|r| r.wall >= 180.0) {
-                break;
-            }
-            let start = std::time::Instant::now();
-            let history = grid_history(n, amplitude, t_end, every);
-            let wall = start.elapsed().as_secs_f64();
-            runs.push(Run { n, wall, history });
-        }
-        let mut head = "| t | M_ref |".to_string();
-        for Run { n, .. } in &runs {
-            head += &format!(" M {n} | M/M_ref {n} |");
-        }
-        println!("{head}");
-        for (k, &(t, _)) in runs[0].history.iter().enumerate() {
-            let reference = amplitude * linear_amplitude(t).unwrap();
-            let mut row = format!("| {t:.1} | {reference:.5} |");
-            for Run { history, .. } in &runs {
-                let m = history[k].1;
-                row += &format!(" {m:.5} | {:.4} |", m / reference);
-            }
-            println!("{row}");
-        }
-        for window in [(0.5, 1.0), (0.5, 1.5), (1.0, 1.5)] {
-            let reference = linear_growth_rate(window, every).unwrap();
-            let mut row = format!("rate {window:?}: linear {reference:.3}");
-            for Run { n, history, .. } in &runs {
-                let rate = growth_rate(history, window).unwrap();
-                row += &format!(
-                    ", {n}: {rate:.3} ({:+.1}%)",
-                    100.0 * (rate / reference - 1.0)
-                );
-            }
-            println!("{row}");
-        }
-        for Run { n, wall, .. } in &runs {
-            println!("wall {n}: {wall:.1} s");
-        }
+    fn the_grid_reference_converges_in_its_growth_rate() {
+        let window = (0.5, 1.0);
+        let rates: Vec<f64> = [64, 128, 256]
+            .iter()
+            .map(|&n| growth_rate(&grid_history(n, 0.01, 1.0, 0.1), window).unwrap())
+            .collect();
+        println!("grid growth rate over {window:?} at 64, 128, 256: {rates:.4?}");
+        let (d1, d2) = (rates[1] - rates[0], rates[2] - rates[1]);
+        assert!(d1 > 0.0 && d2 > 0.0, "{rates:?}");
+        assert!(d2 < d1 / 4.0, "{rates:?}");
+        assert!((rates[2] / CONVERGED_RATE - 1.0).abs() < 0.005, "{rates:?}");
     }
+
+    /// The grid's rate over 0.5 <= t <= 1 at 512^2 and 1024^2 (they agree to 0.1%).
+    const CONVERGED_RATE: f64 = 3.013;
 }

@@ -1,0 +1,352 @@
+//! The long runs of issue 25: every scene at its defaults for about ten times its standard
+//! run, with total energy conserved to [`ENERGY_BOUND`] relative unless the case states
+//! another bound and why. Each case has a short version (`tests/stress.rs`, a small
+//! resolution) and a full one (`spmhd bench --stress`, written to `stress.md`).
+//!
+//! For the sound waves the velocity across the wave (y, z) in the last snapshot is
+//! reported too, in units of the amplitude: what grows when the lattice shears apart.
+//!
+//! Depends on `driver` (ordinary runs) and `io::snapshot` (the last snapshot); never
+//! touches the engine.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::driver::{self, Observer, Outcome, RunError, Start};
+use crate::io::{folder, snapshot};
+use crate::spec::{resolve_with_sets, Limits, RunConfig};
+
+/// Total energy conserved to this, relative, over a long run (issue 25).
+pub const ENERGY_BOUND: f64 = 1e-3;
+
+/// One long run: a scene, the overrides of its short and full versions, and the bound on
+/// its energy drift.
+#[derive(Debug, Clone, Copy)]
+pub struct LongRun {
+    pub name: &'static str,
+    pub scene: &'static str,
+    /// `--set` overrides of the short version (`cargo test`).
+    pub quick: &'static [&'static str],
+    /// `--set` overrides of the full version (`spmhd bench --stress`).
+    pub full: &'static [&'static str],
+    /// The bound on the relative energy drift: [`ENERGY_BOUND`] unless `why` says.
+    pub energy_bound: f64,
+    pub why: &'static str,
+}
+
+/// The Alfven wave's drift is the step's, of third order in it: at resolution 32 and
+/// Courant factors 0.3, 0.2, 0.15 and 0.1, 1.29e-3, 3.6e-4, 1.5e-4 and 4.2e-5 over 20
+/// periods (the resistivity turns wave energy into heat, which is counted).
+const ALFVEN_ENERGY: f64 = 3e-3;
+const ALFVEN_WHY: &str = "the step's error, of third order in the Courant factor \
+     (resolution 32: 1.3e-3 at 0.3, 3.6e-4 at 0.2, 4.2e-5 at 0.1)";
+
+/// The Orszag-Tang vortex's drift is made at its shocks (t = 0.2-0.5) and does not depend
+/// on the step (Courant 0.3 and 0.15: 4.33e-3 and 4.28e-3 at resolution 32): the Borve
+/// correction's force -B div B does work on the div B error there (+4.3e-3 with it,
+/// -4.2e-3 without it at resolution 32).
+const ORSZAG_TANG_ENERGY: f64 = 8e-3;
+const ORSZAG_TANG_WHY: &str = "the Borve correction's work at the shocks, independent of \
+     the step (+4.3e-3 with it, -4.2e-3 without at resolution 32)";
+
+const fn conserving(
+    name: &'static str,
+    scene: &'static str,
+    quick: &'static [&'static str],
+    full: &'static [&'static str],
+) -> LongRun {
+    LongRun {
+        name,
+        scene,
+        quick,
+        full,
+        energy_bound: ENERGY_BOUND,
+        why: "",
+    }
+}
+
+/// The suite: sound waves 100 periods in 1D, 2D and 3D, Alfven wave 20 periods, field
+/// loop 10 crossings (100 in the full version), Gresho t = 10, Orszag-Tang t = 2,
+/// Kelvin-Helmholtz t = 5, random box t = 10.
+pub const LONG_RUNS: &[LongRun] = &[
+    conserving(
+        "sound_wave_1d",
+        "sound_wave",
+        &[
+            "dim=1",
+            "resolution=32",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+        &[
+            "dim=1",
+            "resolution=64",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+    ),
+    conserving(
+        "sound_wave_2d",
+        "sound_wave",
+        &[
+            "dim=2",
+            "resolution=32",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+        &[
+            "dim=2",
+            "resolution=64",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+    ),
+    conserving(
+        "sound_wave_3d",
+        "sound_wave",
+        &[
+            "dim=3",
+            "resolution=16",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+        &[
+            "dim=3",
+            "resolution=32",
+            "t_end=100",
+            "snapshot_interval=50",
+        ],
+    ),
+    LongRun {
+        energy_bound: ALFVEN_ENERGY,
+        why: ALFVEN_WHY,
+        ..conserving(
+            "alfven_wave_2d",
+            "alfven_wave",
+            &["dim=2", "resolution=16", "t_end=20", "snapshot_interval=10"],
+            &["dim=2", "resolution=32", "t_end=20", "snapshot_interval=10"],
+        )
+    },
+    LongRun {
+        energy_bound: ALFVEN_ENERGY,
+        why: ALFVEN_WHY,
+        ..conserving(
+            "alfven_wave_3d",
+            "alfven_wave",
+            &["dim=3", "resolution=16", "t_end=20", "snapshot_interval=10"],
+            &["dim=3", "resolution=32", "t_end=20", "snapshot_interval=10"],
+        )
+    },
+    conserving(
+        "field_loop",
+        "field_loop",
+        &["resolution=32", "t_end=10", "snapshot_interval=5"],
+        &["resolution=64", "t_end=100", "snapshot_interval=10"],
+    ),
+    conserving(
+        "gresho",
+        "gresho",
+        &["resolution=32", "t_end=10", "snapshot_interval=5"],
+        &["resolution=64", "t_end=10", "snapshot_interval=5"],
+    ),
+    LongRun {
+        energy_bound: ORSZAG_TANG_ENERGY,
+        why: ORSZAG_TANG_WHY,
+        ..conserving(
+            "orszag_tang",
+            "orszag_tang",
+            &["resolution=32", "t_end=2", "snapshot_interval=1"],
+            &["resolution=64", "t_end=2", "snapshot_interval=1"],
+        )
+    },
+    conserving(
+        "kelvin_helmholtz",
+        "kelvin_helmholtz",
+        &["resolution=32", "t_end=5", "snapshot_interval=2.5"],
+        &["resolution=64", "t_end=5", "snapshot_interval=2.5"],
+    ),
+    conserving(
+        "random_box_2d",
+        "random_box",
+        &["dim=2", "resolution=16", "t_end=10", "snapshot_interval=5"],
+        &["dim=2", "resolution=32", "t_end=10", "snapshot_interval=5"],
+    ),
+    conserving(
+        "random_box_3d",
+        "random_box",
+        &["dim=3", "resolution=8", "t_end=10", "snapshot_interval=5"],
+        &["dim=3", "resolution=16", "t_end=10", "snapshot_interval=5"],
+    ),
+];
+
+/// The case named `name`.
+pub fn long_run(name: &str) -> Option<&'static LongRun> {
+    LONG_RUNS.iter().find(|c| c.name == name)
+}
+
+/// What a long run measured.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct LongResult {
+    pub name: String,
+    pub sets: Vec<String>,
+    pub particles: u64,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub energy_drift: f64,
+    pub energy_bound: f64,
+    /// The scene's errors at `t_end` against its reference (`summary.json`'s).
+    pub errors: BTreeMap<String, f64>,
+    /// Sound waves: the rms velocity across the wave at `t_end`, over the amplitude.
+    pub transverse: Option<f64>,
+}
+
+impl LongResult {
+    pub fn energy_kept(&self) -> bool {
+        self.energy_drift <= self.energy_bound
+    }
+}
+
+impl LongRun {
+    pub fn sets(&self, quick: bool) -> &'static [&'static str] {
+        if quick {
+            self.quick
+        } else {
+            self.full
+        }
+    }
+
+    pub fn config(&self, quick: bool) -> Result<RunConfig, RunError> {
+        let spec = serde_json::json!({ "scene": self.scene });
+        resolve_with_sets(spec, self.sets(quick), &Limits::default())
+            .map_err(|e| RunError::Setup(format!("{}: {e}", self.name)))
+    }
+}
+
+/// Runs `case` (its short version with `quick`) in `dir` on the caller's rayon pool.
+pub fn run_long(
+    case: &LongRun,
+    quick: bool,
+    dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<LongResult, RunError> {
+    let config = case.config(quick)?;
+    driver::prepare_folder(dir, true)?;
+    let summary = match driver::run(&config, dir, Start::Fresh, observer)? {
+        Outcome::Finished(s) => s,
+        Outcome::Stopped { step, t } => {
+            return Err(RunError::Setup(format!("stopped at step {step}, t = {t}")))
+        }
+    };
+    let transverse = if config.scene == "sound_wave" && config.dim > 1 {
+        Some(transverse_rms(dir, config.param("amplitude"))?)
+    } else {
+        None
+    };
+    Ok(LongResult {
+        name: case.name.to_string(),
+        sets: case.sets(quick).iter().map(|s| s.to_string()).collect(),
+        particles: summary.n_particles,
+        steps: summary.steps,
+        wall_s: summary.wall_s,
+        energy_drift: summary
+            .conservation
+            .get("energy")
+            .copied()
+            .unwrap_or(f64::NAN),
+        energy_bound: case.energy_bound,
+        errors: summary.errors,
+        transverse,
+    })
+}
+
+/// sqrt(mean(v_y^2 + v_z^2)) / (c_s A) in the last snapshot of `dir` (c_s = 1).
+fn transverse_rms(dir: &Path, amplitude: f64) -> Result<f64, RunError> {
+    let (_, last) = folder::list_complete_snapshots(dir)?
+        .pop()
+        .ok_or_else(|| RunError::Setup(format!("{}: no snapshot", dir.display())))?;
+    let snap = snapshot::read_snapshot(&last)?;
+    let v = snap
+        .columns
+        .into_iter()
+        .find(|c| c.name == "Velocities")
+        .and_then(|c| match c.data {
+            snapshot::ColumnData::F64 { values, .. } => Some(values),
+            _ => None,
+        })
+        .ok_or_else(|| RunError::Setup(format!("{}: no Velocities", last.display())))?;
+    let rows = (v.len() / 3).max(1);
+    let across: f64 = v.chunks(3).map(|r| r[1] * r[1] + r[2] * r[2]).sum();
+    Ok((across / rows as f64).sqrt() / amplitude)
+}
+
+/// The table of `stress.md`.
+pub fn long_markdown(results: &[LongResult]) -> String {
+    let mut s = String::from(
+        "## Long runs (issue 25)\n\n\
+         Each scene at its defaults but for the overrides named, about ten times its \
+         standard run. Energy drift |E - E0| / |E0|; the bound is 1e-3 unless stated.\n\n\
+         | case | overrides | particles | steps | wall (s) | energy drift | bound | kept | \
+         errors at t_end | across / A |\n\
+         | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for r in results {
+        let errors: Vec<String> = r
+            .errors
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.3e}"))
+            .collect();
+        let across = r.transverse.map_or("-".to_string(), |t| format!("{t:.2e}"));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} | {:.2e} | {:.0e} | {} | {} | {} |",
+            r.name,
+            r.sets.join(" "),
+            r.particles,
+            r.steps,
+            r.wall_s,
+            r.energy_drift,
+            r.energy_bound,
+            if r.energy_kept() { "yes" } else { "**no**" },
+            errors.join(", "),
+            across
+        );
+    }
+    for case in LONG_RUNS.iter().filter(|c| !c.why.is_empty()) {
+        let _ = writeln!(
+            s,
+            "\n- {}: bound {:.0e}, {}.",
+            case.name, case.energy_bound, case.why
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_case_resolves_in_both_versions() {
+        for case in LONG_RUNS {
+            for quick in [true, false] {
+                let c = case.config(quick).expect("a valid case");
+                assert_eq!(c.scene, case.scene);
+            }
+        }
+    }
+
+    #[test]
+    fn every_relaxed_bound_says_why() {
+        for case in LONG_RUNS {
+            assert_eq!(
+                case.energy_bound > ENERGY_BOUND,
+                !case.why.is_empty(),
+                "{}",
+                case.name
+            );
+        }
+    }
+}
