@@ -18,7 +18,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 use spmhd::engine::density::{self, DensityState, KernelScale, Near};
-use spmhd::engine::eos::{Adiabatic, Eos};
+use spmhd::engine::eos::Adiabatic;
 use spmhd::engine::forces::{self, hydro::ForceIn, ForceOut};
 use spmhd::engine::kernel::{Kernel, M4};
 use spmhd::engine::neighbours::{Lists, Search, Tree};
@@ -115,7 +115,7 @@ fn loops(c: &mut Criterion) {
             h: p.h[i],
             rho: p.rho[i],
             pressure: p.pressure[i],
-            cs: eos.sound_speed(p.rho[i], p.u[i]),
+            cs: eos.sound_speed(p.u[i]),
             u: p.u[i],
             alpha: p.alpha[i],
             inv_omega_rho2: 1.0 / (p.omega[i] * p.rho[i] * p.rho[i]),

@@ -4,11 +4,12 @@
 //! Everything enters as a `RunConfig` and `InitialConditions` and leaves as a
 //! [`state::ParticleState`].
 //!
-//! [`build`] and [`restore`] choose, once per run, the instantiation of the loops for
-//! the run's dimension, kernel, equation of state, conductivity and magnetic fields; the
-//! loops then carry no branch on any of them. (Within MHD, Borve, cleaning and the
-//! resistivity signal speed are weights of 0 or 1 in one instantiation, to bound the
-//! number of instantiations.)
+//! [`build`] and [`restore`] choose, once per run, the instantiation of the engine for
+//! the run's dimension, kernel and magnetic fields (3 x 6 x 2 = 36); the pair loops then
+//! carry no branch on them. Conductivity is compiled in or out of the force pass alone,
+//! the one loop it is in; the equation of state, evaluated per particle outside the pair
+//! loops, is a value. (Within MHD, Borve, cleaning and the resistivity signal speed are
+//! weights of 0 or 1, to bound the number of instantiations.)
 
 pub mod block;
 pub mod density;
@@ -34,7 +35,7 @@ mod tests_mhd;
 use crate::spec::{
     Eos as EosSpec, KernelKind, Resistivity, RunConfig, Timestepping, ViscositySwitch,
 };
-use eos::{Adiabatic, Isothermal};
+use eos::{Adiabatic, Eos, Isothermal};
 use kernel::{WendlandC2, WendlandC4, WendlandC6, M4, M5, M6};
 pub use sim::Simulation;
 use sim::{Engine, Params};
@@ -84,6 +85,7 @@ pub fn params(config: &RunConfig) -> Params {
             }
         }),
         resistivity: config.mhd.map_or(Resistivity::None, |m| m.resistivity),
+        conductivity: config.conductivity.is_some(),
         block: config.timestepping == Timestepping::Block,
         sort_every: order::REORDER_EVERY,
     }
@@ -106,32 +108,32 @@ pub fn restore(
     dispatch(config, ic, Some(clock))
 }
 
-fn make<const D: usize, K: kernel::Kernel, E: eos::Eos, const COND: bool, const MHD: bool>(
+fn make<const D: usize, K: kernel::Kernel, const MHD: bool>(
     params: Params,
-    eos: E,
+    eos: Eos,
     ic: InitialConditions,
     clock: Option<Clock>,
 ) -> Result<Box<dyn Simulation>, EngineError> {
     Ok(match clock {
-        None => Box::new(Engine::<D, K, E, COND, MHD>::new(params, eos, ic)?),
-        Some(c) => Box::new(Engine::<D, K, E, COND, MHD>::restore(params, eos, ic, c)?),
+        None => Box::new(Engine::<D, K, MHD>::new(params, eos, ic)?),
+        Some(c) => Box::new(Engine::<D, K, MHD>::restore(params, eos, ic, c)?),
     })
 }
 
 #[cfg(feature = "mhd")]
-fn make_mhd<const D: usize, K: kernel::Kernel, E: eos::Eos, const COND: bool>(
+fn make_mhd<const D: usize, K: kernel::Kernel>(
     params: Params,
-    eos: E,
+    eos: Eos,
     ic: InitialConditions,
     clock: Option<Clock>,
 ) -> Result<Box<dyn Simulation>, EngineError> {
-    make::<D, K, E, COND, true>(params, eos, ic, clock)
+    make::<D, K, true>(params, eos, ic, clock)
 }
 
 #[cfg(not(feature = "mhd"))]
-fn make_mhd<const D: usize, K: kernel::Kernel, E: eos::Eos, const COND: bool>(
+fn make_mhd<const D: usize, K: kernel::Kernel>(
     _params: Params,
-    _eos: E,
+    _eos: Eos,
     _ic: InitialConditions,
     clock: Option<Clock>,
 ) -> Result<Box<dyn Simulation>, EngineError> {
@@ -148,46 +150,35 @@ fn dispatch(
     clock: Option<Clock>,
 ) -> Result<Box<dyn Simulation>, EngineError> {
     let p = params(config);
-    macro_rules! with_mhd {
-        ($d:literal, $k:ty, $e:ty, $eos:expr, $cond:literal) => {
-            if config.mhd.is_some() {
-                make_mhd::<$d, $k, $e, $cond>(p, $eos, ic, clock)
-            } else {
-                make::<$d, $k, $e, $cond, false>(p, $eos, ic, clock)
-            }
-        };
-    }
-    macro_rules! with_physics {
-        ($d:literal, $k:ty) => {
-            match (config.eos, config.conductivity.is_some()) {
-                (EosSpec::Adiabatic { gamma }, true) => {
-                    with_mhd!($d, $k, Adiabatic, Adiabatic { gamma }, true)
-                }
-                (EosSpec::Adiabatic { gamma }, false) => {
-                    with_mhd!($d, $k, Adiabatic, Adiabatic { gamma }, false)
-                }
-                (EosSpec::Isothermal { cs }, _) => {
-                    with_mhd!($d, $k, Isothermal, Isothermal { cs }, false)
-                }
-            }
-        };
-    }
+    let eos = match config.eos {
+        EosSpec::Adiabatic { gamma } => Eos::Adiabatic(Adiabatic { gamma }),
+        EosSpec::Isothermal { cs } => Eos::Isothermal(Isothermal { cs }),
+    };
     macro_rules! with_kernel {
+        ($d:literal, $k:ty) => {
+            if config.mhd.is_some() {
+                make_mhd::<$d, $k>(p, eos, ic, clock)
+            } else {
+                make::<$d, $k, false>(p, eos, ic, clock)
+            }
+        };
+    }
+    macro_rules! with_dim {
         ($d:literal) => {
             match config.kernel {
-                KernelKind::M4 => with_physics!($d, M4),
-                KernelKind::M5 => with_physics!($d, M5),
-                KernelKind::M6 => with_physics!($d, M6),
-                KernelKind::WendlandC2 => with_physics!($d, WendlandC2),
-                KernelKind::WendlandC4 => with_physics!($d, WendlandC4),
-                KernelKind::WendlandC6 => with_physics!($d, WendlandC6),
+                KernelKind::M4 => with_kernel!($d, M4),
+                KernelKind::M5 => with_kernel!($d, M5),
+                KernelKind::M6 => with_kernel!($d, M6),
+                KernelKind::WendlandC2 => with_kernel!($d, WendlandC2),
+                KernelKind::WendlandC4 => with_kernel!($d, WendlandC4),
+                KernelKind::WendlandC6 => with_kernel!($d, WendlandC6),
             }
         };
     }
     match ic.dim {
-        1 => with_kernel!(1),
-        2 => with_kernel!(2),
-        3 => with_kernel!(3),
+        1 => with_dim!(1),
+        2 => with_dim!(2),
+        3 => with_dim!(3),
         d => Err(EngineError {
             step: 0,
             particle: None,

@@ -1,6 +1,7 @@
-//! One run of the engine: particles in D dimensions with kernel K, equation of state E,
-//! conductivity (COND) and magnetic fields (MHD) compiled in or out, stepped by
-//! kick-drift-kick leapfrog.
+//! One run of the engine: particles in D dimensions with kernel K and magnetic fields
+//! (MHD) compiled in or out, stepped by kick-drift-kick leapfrog. The equation of state
+//! is a value (it acts per particle); conductivity is compiled in or out of the force
+//! pass alone, the one loop it is in.
 //!
 //! `Engine::step` is the one place that orders the phases:
 //!   kick (dt/2) -> drift (dt) -> predict v, u -> tree -> density + h -> switches + EOS
@@ -70,6 +71,8 @@ pub struct Params {
     /// MHD runs only.
     pub mhd: MhdParams,
     pub resistivity: Resistivity,
+    /// Whether the force pass has the conductivity term (`conductivity` given).
+    pub conductivity: bool,
     /// Individual block timesteps (`timestepping: "block"`) rather than one global step.
     pub block: bool,
     /// Steps between sorts of the particles in memory (`order`); 0 never sorts (the
@@ -127,9 +130,9 @@ pub const SEARCH_MARGIN: f64 = 1.1;
 /// BENCHMARKS.md, "Lists for block steps".
 const BLOCK_MARGIN: f64 = 1.02;
 
-pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> {
+pub struct Engine<const D: usize, K: Kernel, const MHD: bool> {
     params: Params,
-    eos: E,
+    eos: Eos,
     space: Space<D>,
     id: Vec<u64>,
     fixed: Vec<bool>,
@@ -178,11 +181,9 @@ pub struct Engine<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD
     _kernel: PhantomData<K>,
 }
 
-impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
-    Engine<D, K, E, COND, MHD>
-{
+impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
     /// Sets up from initial conditions and evaluates density and forces at t = 0.
-    pub fn new(params: Params, eos: E, ic: InitialConditions) -> Result<Self, EngineError> {
+    pub fn new(params: Params, eos: Eos, ic: InitialConditions) -> Result<Self, EngineError> {
         let mut e = Self::from_state(
             params,
             eos,
@@ -212,7 +213,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// step is the one the original run took.
     pub fn restore(
         params: Params,
-        eos: E,
+        eos: Eos,
         ic: InitialConditions,
         clock: Clock,
     ) -> Result<Self, EngineError> {
@@ -266,7 +267,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
 
     fn from_state(
         params: Params,
-        eos: E,
+        eos: Eos,
         ic: &InitialConditions,
         clock: Clock,
     ) -> Result<Self, EngineError> {
@@ -416,24 +417,11 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             self.follow_adiabats();
         }
         self.prepare_forces(dt);
-        let diss = self.params.dissipation;
-        let mhd = MhdPass {
-            input: &self.mag.input,
-            params: &self.params.mhd,
-        };
-        forces::compute::<D, K, COND, MHD>(
-            &self.space,
-            self.tree.hmax(),
-            &self.lists,
-            &self.fin,
-            &self.fixed,
-            &self.active,
-            &diss,
-            &mhd,
-            &mut self.fout,
-            &mut self.mag.output,
-            &self.gather,
-        );
+        if self.params.conductivity {
+            self.force_pass::<true>();
+        } else {
+            self.force_pass::<false>();
+        }
         if MHD {
             let out = &self.mag.output;
             self.acc
@@ -456,10 +444,32 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         Ok(())
     }
 
+    /// The force pass over the active particles, with conductivity compiled in (`COND`)
+    /// or out: the only loop that has a conductivity term.
+    fn force_pass<const COND: bool>(&mut self) {
+        let mhd = MhdPass {
+            input: &self.mag.input,
+            params: &self.params.mhd,
+        };
+        forces::compute::<D, K, COND, MHD>(
+            &self.space,
+            self.tree.hmax(),
+            &self.lists,
+            &self.fin,
+            &self.fixed,
+            &self.active,
+            &self.params.dissipation,
+            &mhd,
+            &mut self.fout,
+            &mut self.mag.output,
+            &self.gather,
+        );
+    }
+
     /// u and u_half of every particle not held fixed times u(rho) / u(rho_start) along
     /// the adiabat (global steps, after the density pass): the P dV work of the drift.
     fn follow_adiabats(&mut self) {
-        if !E::EVOLVES_U {
+        if !self.eos.evolves_u() {
             return;
         }
         let (eos, fixed, dens, rho_start) = (self.eos, &self.fixed, &self.dens, &self.rho_start);
@@ -481,7 +491,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// density pass's div v), so what is left is the viscous and resistive heating and
     /// the conductivity, to round-off.
     fn keep_non_adiabatic_rate(&mut self) {
-        if !E::EVOLVES_U {
+        if !self.eos.evolves_u() {
             return;
         }
         let (fixed, dens, fin) = (&self.fixed, &self.dens, &self.fin);
@@ -753,6 +763,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             ));
         }
         let (acc, fout, lever) = (&self.acc, &self.fout, &blocks.lever);
+        let evolves_u = self.eos.evolves_u();
         self.v_half
             .par_iter_mut()
             .zip(self.u_half.par_iter_mut())
@@ -760,7 +771,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             .filter(|(i, _)| lever[*i] != 0.0)
             .for_each(|(i, (vh, uh))| {
                 *vh = vec::axpy(vh, -lever[i], &acc[i]);
-                if E::EVOLVES_U {
+                if evolves_u {
                     *uh -= lever[i] * fout[i].du_dt;
                 }
             });
@@ -841,7 +852,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
         start: impl Fn(usize) -> Option<f64> + Sync,
         lever: impl Fn(usize) -> f64 + Sync,
     ) {
-        let space = self.space;
+        let (space, evolves_u) = (self.space, self.eos.evolves_u());
         let (fixed, acc, fout) = (&self.fixed, &self.acc, &self.fout);
         self.x
             .par_iter_mut()
@@ -856,7 +867,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 let (a, du_dt) = (&acc[i], fout[i].du_dt);
                 if let Some(half) = start(i) {
                     *vh = vec::axpy(v, half, a);
-                    if E::EVOLVES_U {
+                    if evolves_u {
                         *uh = *u + half * du_dt;
                     }
                 }
@@ -864,7 +875,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 space.wrap(x);
                 let l = lever(i);
                 *v = vec::axpy(vh, l, a);
-                if E::EVOLVES_U {
+                if evolves_u {
                     *u = *uh + l * du_dt;
                 }
             });
@@ -876,7 +887,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     /// The second kick, `half(i)` long, with the new forces, of every active particle not
     /// held fixed (all of them with global steps).
     fn final_kick(&mut self, half: impl Fn(usize) -> f64 + Sync) {
-        let (active, fixed) = (&self.active, &self.fixed);
+        let (active, fixed, evolves_u) = (&self.active, &self.fixed, self.eos.evolves_u());
         let (v_half, u_half, acc, fout) = (&self.v_half, &self.u_half, &self.acc, &self.fout);
         self.v
             .par_iter_mut()
@@ -886,7 +897,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
             .for_each(|(i, (v, u))| {
                 let h = half(i);
                 *v = vec::axpy(&v_half[i], h, &acc[i]);
-                if E::EVOLVES_U {
+                if evolves_u {
                     *u = u_half[i] + h * fout[i].du_dt;
                 }
             });
@@ -897,6 +908,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
 
     /// The first particle (lowest index) with a non-finite or unphysical value.
     fn check_finite(&self) -> Result<(), EngineError> {
+        let evolves_u = self.eos.evolves_u();
         let bad = (0..self.x.len()).into_par_iter().find_first(|&i| {
             let finite = self.x[i].iter().chain(&self.v[i]).all(|c| c.is_finite())
                 && self.u[i].is_finite()
@@ -905,7 +917,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
                 && (!MHD
                     || (self.mag.b[i].iter().all(|c| c.is_finite())
                         && self.mag.phi[i].is_finite()));
-            !finite || (E::EVOLVES_U && self.u[i] < 0.0)
+            !finite || (evolves_u && self.u[i] < 0.0)
         });
         match bad {
             None => Ok(()),
@@ -922,9 +934,7 @@ impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool>
     }
 }
 
-impl<const D: usize, K: Kernel, E: Eos, const COND: bool, const MHD: bool> Simulation
-    for Engine<D, K, E, COND, MHD>
-{
+impl<const D: usize, K: Kernel, const MHD: bool> Simulation for Engine<D, K, MHD> {
     fn clock(&self) -> Clock {
         self.clock
     }

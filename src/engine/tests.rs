@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use super::eos::{Adiabatic, Eos};
+use super::eos::Adiabatic;
 use super::kernel::{Kernel, M4};
 use super::order::Permutation;
 use super::sim::{Engine, Params, Simulation};
@@ -60,8 +60,13 @@ pub(super) fn config(switch: &str) -> crate::spec::RunConfig {
         .unwrap()
 }
 
-fn engine(ic: InitialConditions, switch: &str) -> Engine<3, M4, Adiabatic, false, false> {
-    Engine::new(params(&config(switch)), Adiabatic { gamma: 5.0 / 3.0 }, ic).unwrap()
+fn engine(ic: InitialConditions, switch: &str) -> Engine<3, M4, false> {
+    Engine::new(
+        params(&config(switch)),
+        Adiabatic { gamma: 5.0 / 3.0 }.into(),
+        ic,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -280,9 +285,8 @@ fn particles_are_sorted_at_the_start_and_on_cadence_carrying_every_field() {
         ..ic
     };
     let p = params(&config("cullen_dehnen"));
-    let eos = Adiabatic { gamma: 5.0 / 3.0 };
-    let mut b =
-        Engine::<3, M4, Adiabatic, false, false>::restore(p, eos, resumed, a.clock()).unwrap();
+    let eos = Adiabatic { gamma: 5.0 / 3.0 }.into();
+    let mut b = Engine::<3, M4, false>::restore(p, eos, resumed, a.clock()).unwrap();
     for _ in 0..2 {
         a.step(f64::INFINITY).unwrap();
         b.step(f64::INFINITY).unwrap();
@@ -308,8 +312,8 @@ pub(super) fn sorting_changes_only_round_off<const MHD: bool>(
     shuffled.particles.permute(&shuffle(n, 5));
     let mut run = |sort_every| {
         p.sort_every = sort_every;
-        let eos = Adiabatic { gamma: 5.0 / 3.0 };
-        let mut e = Engine::<3, M4, Adiabatic, false, MHD>::new(p, eos, shuffled.clone()).unwrap();
+        let eos = Adiabatic { gamma: 5.0 / 3.0 }.into();
+        let mut e = Engine::<3, M4, MHD>::new(p, eos, shuffled.clone()).unwrap();
         for _ in 0..steps {
             e.step(t_target).unwrap();
         }

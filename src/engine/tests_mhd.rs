@@ -13,7 +13,7 @@ use super::vec;
 use crate::scenes::lattice::Lcg;
 use crate::spec::Resistivity;
 
-type Mhd3 = Engine<3, M4, Adiabatic, false, true>;
+type Mhd3 = Engine<3, M4, true>;
 
 const GAMMA: f64 = 5.0 / 3.0;
 
@@ -33,7 +33,7 @@ fn ideal() -> Params {
 }
 
 fn engine(p: Params, ic: InitialConditions) -> Mhd3 {
-    Engine::new(p, Adiabatic { gamma: GAMMA }, ic).expect("engine")
+    Engine::new(p, Adiabatic { gamma: GAMMA }.into(), ic).expect("engine")
 }
 
 /// Sets B (and zero psi) on initial conditions.
