@@ -11,6 +11,7 @@
 //! the tests use.
 
 use super::kernel::Kernel;
+use super::neighbours::Tree;
 use super::pool::column;
 use super::simd;
 use super::space::Space;
@@ -318,6 +319,94 @@ pub enum HFailure {
     NoConvergence,
 }
 
+/// Newton-Raphson steps before the solve falls back to bisection.
+const NEWTON_STEPS: usize = 30;
+/// Halvings (and growths by 1.5) that may be tried to bracket the root.
+const BRACKET_STEPS: usize = 60;
+/// Bisection steps: 2^-200 of the bracket, far below any tolerance, so hitting the cap
+/// means the bracket held no root.
+const BISECTION_STEPS: usize = 200;
+/// Fresh tree searches, each wider than the last, that one particle's solve may ask for
+/// before it is reported as not converging.
+const WIDER_SEARCHES: usize = 20;
+
+/// A density job's scratch: the h solve's separations, and the candidates of a wider
+/// search for a particle whose h outgrew its list.
+#[derive(Debug)]
+pub struct HSolve<const D: usize> {
+    near: Near<D>,
+    wider: Vec<u32>,
+}
+
+impl<const D: usize> Default for HSolve<D> {
+    fn default() -> Self {
+        HSolve {
+            near: Near::default(),
+            wider: column(),
+        }
+    }
+}
+
+/// Where the h solve finds neighbours beyond a particle's list: the tree, searched
+/// within `margin` times the support of the h wanted.
+pub struct Search<'a, const D: usize> {
+    pub space: &'a Space<D>,
+    pub tree: &'a Tree<D>,
+    pub x: &'a [[f64; D]],
+    pub h: &'a [f64],
+    pub margin: f64,
+}
+
+/// The rates the density pass reads beside the masses: velocities for div v and curl v,
+/// accelerations for d(div v)/dt.
+pub struct Motion<'a, const D: usize> {
+    pub m: &'a [f64],
+    pub v: &'a [[f64; D]],
+    pub a: &'a [[f64; D]],
+}
+
+/// Solves h of particle `i` from its current h, first among `candidates` (every b
+/// within `radius`), and, each time h grows past them, among a fresh tree search within
+/// `search.margin` times the support of the h wanted; `None` if it does not converge
+/// (after at most [`WIDER_SEARCHES`] searches).
+#[allow(clippy::too_many_arguments)]
+pub fn solve_h_searching<const D: usize, K: Kernel>(
+    i: usize,
+    hfact: f64,
+    tol: f64,
+    mut radius: f64,
+    motion: &Motion<D>,
+    search: &Search<D>,
+    scratch: &mut HSolve<D>,
+    listed: &[u32],
+) -> Option<DensityState> {
+    let HSolve { near, wider } = scratch;
+    // A local borrow, which may point at `wider` after a search.
+    let mut candidates = listed;
+    let Motion { m, v, a } = *motion;
+    near.fill(search.space, i, radius, search.x, m, candidates);
+    let mut guess = search.h[i];
+    for _ in 0..WIDER_SEARCHES {
+        match solve_h::<D, K>(i, guess, hfact, tol, radius, m, v, a, near, candidates) {
+            Ok(state) => return Some(state),
+            Err(HFailure::NeedsWiderSearch { h: wanted }) => {
+                radius = search.margin * K::RADIUS * wanted.max(guess);
+                guess = wanted;
+                wider.clear();
+                let (x, h) = (search.x, search.h);
+                search
+                    .tree
+                    .find(search.space, &x[i], radius, 0.0, x, h, wider);
+                wider.retain(|&j| j as usize != i);
+                candidates = wider;
+                near.fill(search.space, i, radius, x, m, candidates);
+            }
+            Err(HFailure::NoConvergence) => return None,
+        }
+    }
+    None
+}
+
 /// Solves for h of particle `i` from the guess `h0`, with neighbours known within
 /// `search_radius` (the `candidates` that `near` was filled from), and returns the
 /// particle's density state at that h.
@@ -378,7 +467,7 @@ pub fn solve_h<const D: usize, K: Kernel>(
     };
 
     let mut h = h0;
-    for _ in 0..30 {
+    for _ in 0..NEWTON_STEPS {
         let (f, df) = eval(near, h);
         let h_new = h - f / df;
         if !(h_new.is_finite() && h_new > 0.5 * h && h_new < 2.0 * h) {
@@ -405,13 +494,13 @@ fn bisect(
     mut f: impl FnMut(f64) -> f64,
 ) -> Result<f64, HFailure> {
     let (mut lo, mut hi) = (h0, h0);
-    for _ in 0..60 {
+    for _ in 0..BRACKET_STEPS {
         if f(lo) < 0.0 {
             break;
         }
         lo *= 0.5;
     }
-    for _ in 0..60 {
+    for _ in 0..BRACKET_STEPS {
         if !fits(hi) {
             return Err(HFailure::NeedsWiderSearch { h: hi });
         }
@@ -423,7 +512,7 @@ fn bisect(
     if !(f(lo) < 0.0 && f(hi) > 0.0) {
         return Err(HFailure::NoConvergence);
     }
-    for _ in 0..200 {
+    for _ in 0..BISECTION_STEPS {
         let mid = 0.5 * (lo + hi);
         if f(mid) < 0.0 {
             lo = mid;

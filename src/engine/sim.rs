@@ -41,7 +41,7 @@ use std::marker::PhantomData;
 use rayon::prelude::*;
 
 use super::block::Blocks;
-use super::density::{self, DensityState, HFailure, KernelScale, Near};
+use super::density::{self, DensityState, HSolve, KernelScale};
 use super::eos::Eos;
 use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
@@ -49,7 +49,7 @@ use super::kernel::Kernel;
 use super::magnetic::MagneticState;
 use super::neighbours::{Lists, Reuse, Search, Tree, GROWTH};
 use super::order::Permutation;
-use super::pool::{column, Pool};
+use super::pool::Pool;
 use super::space::Space;
 use super::state::{
     divergence_error, Clock, DivergenceB, InitialConditions, ParticleState, Totals,
@@ -78,23 +78,6 @@ pub struct Params {
     /// Steps between sorts of the particles in memory (`order`); 0 never sorts (the
     /// tests' reference).
     pub sort_every: u64,
-}
-
-/// A density job's scratch: the h solve's separations, and the candidates of a wider
-/// search for a particle whose h outgrew its list.
-#[derive(Debug)]
-struct HSolve<const D: usize> {
-    near: Near<D>,
-    wider: Vec<u32>,
-}
-
-impl<const D: usize> Default for HSolve<D> {
-    fn default() -> Self {
-        HSolve {
-            near: Near::default(),
-            wider: column(),
-        }
-    }
 }
 
 /// A running simulation, whatever its dimension and physics.
@@ -582,42 +565,35 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         let (acc, active, reuse, pool) = (&self.acc, &self.active, &self.reuse, &self.near);
         let (block, reach) = (self.params.block, self.list_reach());
         let (hfact, tol) = (self.params.hfact, self.params.h_tolerance);
+        let motion = density::Motion { m, v, a: acc };
+        let search = density::Search {
+            space,
+            tree,
+            x,
+            h,
+            margin: SEARCH_MARGIN,
+        };
         let results: Result<(), usize> = self.dens.par_iter_mut().enumerate().try_for_each_init(
             || pool.lend(),
             |lent, (i, out)| {
-                let HSolve { near, wider } = &mut **lent;
                 if !active[i] {
                     return Ok(());
                 }
                 // The step's lists hold every b within reach h_a (old h), or with
                 // global steps what `reuse` found of it if kept from an earlier step.
-                let mut radius = if block { reach * h[i] } else { reuse.radius(i) };
-                let mut candidates = lists.of(i);
-                near.fill(space, i, radius, x, m, candidates);
-                let mut guess = h[i];
-                for _ in 0..20 {
-                    let solved = density::solve_h::<D, K>(
-                        i, guess, hfact, tol, radius, m, v, acc, near, candidates,
-                    );
-                    match solved {
-                        Ok(state) => {
-                            *out = state;
-                            return Ok(());
-                        }
-                        Err(HFailure::NeedsWiderSearch { h: wanted }) => {
-                            // h grew past the lists' reach: search the tree afresh.
-                            radius = SEARCH_MARGIN * K::RADIUS * wanted.max(guess);
-                            guess = wanted;
-                            wider.clear();
-                            tree.find(space, &x[i], radius, 0.0, x, h, wider);
-                            wider.retain(|&j| j as usize != i);
-                            candidates = wider;
-                            near.fill(space, i, radius, x, m, candidates);
-                        }
-                        Err(HFailure::NoConvergence) => return Err(i),
-                    }
-                }
-                Err(i)
+                let radius = if block { reach * h[i] } else { reuse.radius(i) };
+                let solved = density::solve_h_searching::<D, K>(
+                    i,
+                    hfact,
+                    tol,
+                    radius,
+                    &motion,
+                    &search,
+                    lent,
+                    lists.of(i),
+                );
+                *out = solved.ok_or(i)?;
+                Ok(())
             },
         );
         if let Err(i) = results {
