@@ -551,7 +551,7 @@ mod tests {
     /// Candidates of particle 0 scattered to 1.3 supports, one at its own position.
     fn scattered<const D: usize>(support: f64) -> (Space<D>, Vec<[f64; D]>, Vec<f64>, Vec<u32>) {
         let space = Space::<D>::new([0.0; D], [1.0; D], [true; D]);
-        let mut rng = crate::scenes::lattice::Lcg(7);
+        let mut rng = crate::rng::Lcg(7);
         let mut next = || rng.next_f64();
         let mut x = vec![[0.5; D]];
         for _ in 0..150 {

@@ -864,7 +864,7 @@ mod tests {
         periodic: [bool; D],
         h_min: f64,
     ) -> (Vec<[f64; D]>, Vec<f64>, Tree<D>, Space<D>) {
-        let mut rng = crate::scenes::lattice::Lcg(seed);
+        let mut rng = crate::rng::Lcg(seed);
         let x: Vec<[f64; D]> = (0..n)
             .map(|_| std::array::from_fn(|_| rng.next_f64()))
             .collect();
@@ -937,7 +937,7 @@ mod tests {
     fn refitted_tree_finds_the_lists_of_moved_particles() {
         let n = 1500;
         let (mut x, mut h, mut tree, space) = random_set::<3>(n, 13, [true, false, true], 0.0005);
-        let mut rng = crate::scenes::lattice::Lcg(29);
+        let mut rng = crate::rng::Lcg(29);
         for (xi, hi) in x.iter_mut().zip(&mut h) {
             *hi = 0.01 * (0.5 + rng.next_f64());
             for c in xi.iter_mut() {
@@ -973,7 +973,7 @@ mod tests {
         let (x, h, tree, space) = random_set::<3>(n, 5, [true, false, true], 0.0005);
         let mut lists = Lists::default();
         lists.build(Search::new(&tree, &space, &x, &h), 2.4);
-        let mut rng = crate::scenes::lattice::Lcg(3);
+        let mut rng = crate::rng::Lcg(3);
         let active: Vec<bool> = (0..n).map(|_| rng.next_f64() < 0.3).collect();
         lists.build_active(Search::new(&tree, &space, &x, &h), 2.4, |i| active[i]);
         for i in 0..n {
@@ -994,7 +994,7 @@ mod tests {
     /// particle itself included, at every length's remainder.
     #[test]
     fn compaction_on_every_path_keeps_the_same_candidates() {
-        let mut rng = crate::scenes::lattice::Lcg(19);
+        let mut rng = crate::rng::Lcg(19);
         let (a, ha, reach) = (7u32, 0.5, 2.2);
         for len in [0, 1, 3, 4, 5, 8, 31, 200] {
             let cand: Vec<u32> = (0..len as u32).map(|j| (j * 5) % 13).collect();

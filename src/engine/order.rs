@@ -179,7 +179,7 @@ mod tests {
 
     #[test]
     fn keys_interleave_the_coordinates_bits() {
-        let mut rng = crate::scenes::lattice::Lcg(3);
+        let mut rng = crate::rng::Lcg(3);
         for _ in 0..1000 {
             let mut cell = || (rng.next_f64() * (1u64 << 21) as f64) as u64;
             let c3 = [cell(), cell(), cell()];
@@ -217,7 +217,7 @@ mod tests {
 
     #[test]
     fn a_shuffled_set_sorts_to_the_same_order_in_3d() {
-        let mut rng = crate::scenes::lattice::Lcg(5);
+        let mut rng = crate::rng::Lcg(5);
         let x: Vec<[f64; 3]> = (0..3000)
             .map(|_| std::array::from_fn(|_| rng.next_f64()))
             .collect();

@@ -120,7 +120,7 @@ impl<const D: usize> Space<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenes::lattice::Lcg;
+    use crate::rng::Lcg;
 
     /// The rounded minimum image gives `separation`'s bits for random pairs of points in
     /// a box periodic along x and z and not along y, across the faces and away from them

@@ -210,7 +210,7 @@ fn a_lattice_in_uniform_motion_feels_no_force() {
 #[test]
 fn viscosity_heats_and_conserves_energy() {
     let (mut ic, _) = lattice(12, 12, 12);
-    let mut rng = crate::scenes::lattice::Lcg(3);
+    let mut rng = crate::rng::Lcg(3);
     for v in ic.particles.v.iter_mut() {
         *v = std::array::from_fn(|_| rng.next_f64() - 0.5);
     }
@@ -235,7 +235,7 @@ fn viscosity_heats_and_conserves_energy() {
 
 /// A random permutation of `n` rows.
 pub(super) fn shuffle(n: usize, seed: u64) -> Permutation {
-    let mut rng = crate::scenes::lattice::Lcg(seed);
+    let mut rng = crate::rng::Lcg(seed);
     let mut order: Vec<u32> = (0..n as u32).collect();
     for i in (1..n).rev() {
         let j = ((rng.next_f64() * (i + 1) as f64) as usize).min(i);
@@ -261,7 +261,7 @@ pub(super) fn morton_ids(s: &ParticleState) -> Vec<u64> {
 #[test]
 fn particles_are_sorted_at_the_start_and_on_cadence_carrying_every_field() {
     let (mut ic, _) = lattice(16, 8, 8);
-    let mut rng = crate::scenes::lattice::Lcg(11);
+    let mut rng = crate::rng::Lcg(11);
     for v in ic.particles.v.iter_mut() {
         *v = std::array::from_fn(|_| 0.3 * (rng.next_f64() - 0.5));
     }
@@ -352,7 +352,7 @@ pub(super) fn sorting_changes_only_round_off<const MHD: bool>(
 /// that block steps fall into several bins.
 pub(super) fn stirred() -> InitialConditions {
     let (mut ic, _) = lattice(16, 8, 8);
-    let mut rng = crate::scenes::lattice::Lcg(11);
+    let mut rng = crate::rng::Lcg(11);
     let p = &mut ic.particles;
     for ((v, u), x) in p.v.iter_mut().zip(p.u.iter_mut()).zip(&p.x) {
         *v = std::array::from_fn(|_| 0.3 * (rng.next_f64() - 0.5));

@@ -10,7 +10,7 @@ use super::sim::{Engine, Params, Simulation};
 use super::state::{InitialConditions, ParticleState};
 use super::tests::{config, lattice, sorting_changes_only_round_off, stirred, HFACT};
 use super::vec;
-use crate::scenes::lattice::Lcg;
+use crate::rng::Lcg;
 use crate::spec::Resistivity;
 
 type Mhd3 = Engine<3, M4, true>;

@@ -227,20 +227,6 @@ pub fn ball_volume(dim: u8, r: f64) -> f64 {
     }
 }
 
-/// A small deterministic generator (a 64-bit LCG) for random arrangements in stress
-/// tests: the same seed gives the same particles everywhere.
-pub struct Lcg(pub u64);
-
-impl Lcg {
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

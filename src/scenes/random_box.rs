@@ -19,7 +19,7 @@
 
 use std::collections::BTreeMap;
 
-use super::lattice::Lcg;
+use crate::rng::Lcg;
 use super::{Param, Scene};
 use crate::engine::state::{Domain, InitialConditions, ParticleState};
 use crate::spec::{Eos, RunConfig, SceneDefaults, SpecError, Viscosity, ViscositySwitch};

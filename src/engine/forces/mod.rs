@@ -558,7 +558,7 @@ mod tests {
     /// A jittered periodic box of particles with varied h, velocities and pressures.
     fn particles<const D: usize, K: Kernel>(n: usize) -> (Space<D>, Vec<ForceIn<D>>, Lists<D>) {
         let space = Space::<D>::new([0.0; D], [1.0; D], [true; D]);
-        let mut rng = crate::scenes::lattice::Lcg(11);
+        let mut rng = crate::rng::Lcg(11);
         let mut next = || rng.next_f64();
         let spacing = (1.0 / n as f64).powf(1.0 / D as f64);
         let input: Vec<ForceIn<D>> = (0..n)

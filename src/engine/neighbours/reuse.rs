@@ -280,13 +280,13 @@ mod tests {
         space: Space<3>,
         reuse: Reuse<3>,
         lists: Lists<3>,
-        rng: crate::scenes::lattice::Lcg,
+        rng: crate::rng::Lcg,
     }
 
     /// `n` particles from `seeds` (positions, then h), h uniform in `h_lo + [0, h_span)`.
     fn started(n: usize, seeds: (u64, u64), (h_lo, h_span): (f64, f64), reach: f64) -> Started {
         let (x, _, mut tree, space) = random_set::<3>(n, seeds.0, [false, true, true], 0.0003);
-        let mut rng = crate::scenes::lattice::Lcg(seeds.1);
+        let mut rng = crate::rng::Lcg(seeds.1);
         let h: Vec<f64> = (0..n).map(|_| h_lo + h_span * rng.next_f64()).collect();
         tree.refit_h(&h);
         let (mut reuse, mut lists) = (Reuse::default(), Lists::default());
