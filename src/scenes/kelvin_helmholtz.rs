@@ -606,7 +606,8 @@ mod tests {
         }
         // The growth rate over 0.5 <= t <= 1 (linear 3.055), measured: 2.980 at 128^2
         // (-2.4%), 2.775 at 64^2 (-9.2%); the grid converges to 3.013 at 512^2 and
-        // 1024^2 (3.010 at 256^2), 1.4% below the linear rate (`grid_reference_table`).
+        // 1024^2 (3.010 at 256^2), 1.4% below the linear rate
+        // (`the_grid_reference_converges_in_its_growth_rate`).
         let rate = |h: &[(f64, f64)], window| {
             growth_rate(h, window).unwrap() / linear_growth_rate(window, 0.1).unwrap() - 1.0
         };

@@ -19,9 +19,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::rng::Lcg;
 use super::{Param, Scene};
 use crate::engine::state::{Domain, InitialConditions, ParticleState};
+use crate::rng::Lcg;
 use crate::spec::{Eos, RunConfig, SceneDefaults, SpecError, Viscosity, ViscositySwitch};
 
 pub struct RandomBox;
