@@ -23,6 +23,7 @@ pub mod driver;
 pub mod engine;
 pub mod io;
 pub mod net;
+pub mod records;
 pub mod rng;
 pub mod scenes;
 pub mod serve;

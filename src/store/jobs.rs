@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use crate::driver::{DiagnosticsRow, Progress, SnapshotRecord};
+use crate::records::{DiagnosticsRow, Progress, SnapshotRecord};
 use crate::spec::RunConfig;
 
 use super::models::{DiagnosticsDbRow, JobRow, SnapshotRow};

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::driver::{DiagnosticsRow, Progress, SnapshotRecord};
+use crate::records::{DiagnosticsRow, Progress, SnapshotRecord};
 use crate::spec::RunConfig;
 
 use super::StoreError;
