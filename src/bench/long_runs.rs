@@ -45,12 +45,12 @@ const ALFVEN_WHY: &str = "the step's error, of third order in the Courant factor
      (resolution 32: 1.3e-3 at 0.3, 3.6e-4 at 0.2, 4.2e-5 at 0.1)";
 
 /// The Orszag-Tang vortex's drift is made at its shocks (t = 0.2-0.5) and does not depend
-/// on the step (Courant 0.3 and 0.15: 4.33e-3 and 4.28e-3 at resolution 32): the Borve
-/// correction's force -B div B does work on the div B error there (+4.3e-3 with it,
-/// -4.2e-3 without it at resolution 32).
+/// on the step (Courant 0.3 and 0.15: 4.33e-3 and 4.28e-3 at resolution 32). It changes
+/// sign with the Borve correction (+4.3e-3 with it, -4.2e-3 without), so it is not that
+/// term's work alone; not yet explained.
 const ORSZAG_TANG_ENERGY: f64 = 8e-3;
-const ORSZAG_TANG_WHY: &str = "the Borve correction's work at the shocks, independent of \
-     the step (+4.3e-3 with it, -4.2e-3 without at resolution 32)";
+const ORSZAG_TANG_WHY: &str = "made at the shocks and independent of the step (+4.3e-3 \
+     with the Borve term, -4.2e-3 without, at resolution 32); not yet explained";
 
 const fn conserving(
     name: &'static str,
@@ -336,6 +336,29 @@ mod tests {
                 assert_eq!(c.scene, case.scene);
             }
         }
+    }
+
+    #[test]
+    fn the_table_has_a_row_a_run_and_marks_a_drift_past_its_bound() {
+        let result = |name: &str, drift: f64| LongResult {
+            name: name.to_string(),
+            sets: vec!["t_end=10".to_string()],
+            particles: 64,
+            steps: 100,
+            wall_s: 1.0,
+            energy_drift: drift,
+            energy_bound: ENERGY_BOUND,
+            errors: BTreeMap::from([("velocity_l2".to_string(), 0.5)]),
+            transverse: None,
+        };
+        let md = long_markdown(&[result("kept", 1e-4), result("lost", 2e-3)]);
+        let row = |name: &str| md.lines().find(|l| l.starts_with(&format!("| {name} |")));
+        assert!(row("kept").is_some_and(|l| l.contains("| yes |")), "{md}");
+        assert!(
+            row("lost").is_some_and(|l| l.contains("| **no** |")),
+            "{md}"
+        );
+        assert!(md.contains("- orszag_tang: bound 8e-3"), "{md}");
     }
 
     #[test]
