@@ -258,7 +258,7 @@ fn alfven_waves_for_20_periods_keep_their_energy_within_the_steps_error() {
 }
 
 #[test]
-fn orszag_tang_to_t_2_keeps_its_energy_within_the_borve_terms_work() {
+fn orszag_tang_to_t_2_keeps_its_energy_within_its_stated_bound() {
     long_run("orszag_tang");
 }
 
