@@ -205,10 +205,15 @@ fn sedov_blasts_in_2d_and_3d_stay_positive_and_finite() {
 /// The short version of the long run `name` (`spmhd::bench::long_runs`): it finishes,
 /// within its energy bound.
 fn long_run(name: &str) -> LongResult {
+    long_run_version(name, true)
+}
+
+/// The long run `name`, its short version with `quick` or else its full one.
+fn long_run_version(name: &str, quick: bool) -> LongResult {
     let case = long_runs::long_run(name).expect("a long run of the suite");
     let dir = tempfile::tempdir().unwrap();
     let r = runs::pool(2)
-        .install(|| long_runs::run_long(case, true, dir.path(), &mut ()))
+        .install(|| long_runs::run_long(case, quick, dir.path(), &mut ()))
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     println!(
         "{name} {:?}: {} particles, {} steps, {:.1} s, energy drift {:.3e} (bound {:.0e}), \
@@ -262,41 +267,22 @@ fn orszag_tang_to_t_2_keeps_its_energy_within_its_stated_bound() {
     long_run("orszag_tang");
 }
 
-/// A sound wave's run to `t_end`: its summary and the rms of the velocity across the
-/// wave (y and z) in the last snapshot, in units of the amplitude c_s A = 1e-4.
-fn sound_wave_run(sets: &[&str]) -> (Summary, f64) {
-    let mut all = vec!["snapshot_interval=25"];
-    all.extend_from_slice(sets);
-    let c = config("sound_wave", &all);
-    let dir = tempfile::tempdir().unwrap();
-    let s = run_in(&c, dir.path());
-    let v = column(&last_snapshot(dir.path()), "Velocities");
-    let rows = v.len() / 3;
-    let across: f64 = v.chunks(3).map(|r| r[1] * r[1] + r[2] * r[2]).sum();
-    let transverse = (across / rows as f64).sqrt() / c.param("amplitude");
+/// Issue 25's criteria for a sound wave after 100 periods, beyond the energy that
+/// `long_run` checks: the velocity across the wave (y and z, 2D and 3D) below 10 % of the
+/// amplitude, and the velocity error within `l2_max`.
+fn assert_wave_kept(r: &LongResult, l2_max: f64) {
+    let transverse = r.transverse.unwrap_or(0.0);
     println!(
-        "sound_wave {sets:?}: energy drift {:.3e}, velocity L2 {:.3e} (in units of the \
-         amplitude), transverse rms {transverse:.3e}",
-        s.conservation["energy"], s.errors["velocity_l2"]
+        "{}: transverse rms {transverse:.3e} of the amplitude",
+        r.name
     );
-    (s, transverse)
-}
-
-/// Issue 25's criteria for a sound wave after 100 periods: energy to 1e-3, the velocity
-/// across the wave below 10 % of the amplitude, and the velocity error within `l2_max`.
-fn assert_wave_kept(s: &Summary, transverse: f64, l2_max: f64) {
-    let drift = s.conservation["energy"];
-    assert!(drift <= LONG_RUN_ENERGY, "energy drift {drift}");
     assert!(
         transverse < 0.1,
         "transverse rms {transverse} of the amplitude"
     );
-    let l2 = s.errors["velocity_l2"];
+    let l2 = r.errors["velocity_l2"];
     assert!(l2 <= l2_max, "velocity L2 {l2} > {l2_max}");
 }
-
-/// Issue 25: total energy conserved to this, relative, over ten times a scene's run.
-const LONG_RUN_ENERGY: f64 = 1e-3;
 
 #[test]
 fn sound_wave_1d_keeps_its_energy_and_shape_for_100_periods_at_the_default_courant_factor() {
@@ -305,15 +291,15 @@ fn sound_wave_1d_keeps_its_energy_and_shape_for_100_periods_at_the_default_coura
     // is left is the M4 lattice's phase error of the wave itself (0.022 periods a
     // period at resolution 32, `scenes::sound_wave`), which after 100 periods is
     // bounded by sqrt 2 (the wave in antiphase), and no shorter mode.
-    let (s, transverse) = sound_wave_run(&["dim=1", "resolution=32", "t_end=100"]);
-    assert_wave_kept(&s, transverse, SOUND_WAVE_1D_L2);
+    assert_wave_kept(&long_run("sound_wave_1d"), SOUND_WAVE_1D_L2);
 }
 
 #[test]
 fn sound_wave_1d_at_resolution_64_lasts_100_periods() {
     // 587e0fe stopped at step 143,888: "internal energy became negative".
-    let (s, transverse) = sound_wave_run(&["dim=1", "resolution=64", "t_end=100"]);
-    assert_wave_kept(&s, transverse, SOUND_WAVE_1D_64_L2);
+    let full = long_run_version("sound_wave_1d", false);
+    assert_eq!(full.sets[1], "resolution=64");
+    assert_wave_kept(&full, SOUND_WAVE_1D_64_L2);
 }
 
 /// The velocity errors after 100 periods, each the measured one (at the commit that made
@@ -330,16 +316,14 @@ const SOUND_WAVE_3D_L2: f64 = 0.6;
 fn sound_wave_2d_keeps_its_energy_and_shape_for_100_periods() {
     // With M4 (hfact 1.2) the triangular lattice itself is unstable: its alternate layers
     // shear apart (tests/lattice_modes.rs); the scene's M6 at hfact 1.0 holds them.
-    let (s, transverse) = sound_wave_run(&["dim=2", "resolution=32", "t_end=100"]);
-    assert_wave_kept(&s, transverse, SOUND_WAVE_2D_L2);
+    assert_wave_kept(&long_run("sound_wave_2d"), SOUND_WAVE_2D_L2);
 }
 
 #[test]
 fn sound_wave_3d_keeps_its_energy_and_shape_for_100_periods() {
     // M4 (hfact 1.2) and M6 at hfact 1.0 shear the hcp layers apart
     // (tests/lattice_modes.rs); the scene's M6 at hfact 1.1 holds them.
-    let (s, transverse) = sound_wave_run(&["dim=3", "resolution=16", "t_end=100"]);
-    assert_wave_kept(&s, transverse, SOUND_WAVE_3D_L2);
+    assert_wave_kept(&long_run("sound_wave_3d"), SOUND_WAVE_3D_L2);
 }
 
 /// Cullen & Dehnen (2010, Fig. 6): a sound wave of 100 particles a wavelength that
