@@ -157,6 +157,14 @@ fn real_snapshot(dir: &Path) -> (spec::RunConfig, Vec<u8>) {
     (config, bytes)
 }
 
+/// What a resumed run of a damaged file may spend, as the service bounds a job: the real
+/// run takes a few hundred particle-steps.
+const RESUME_BUDGET: driver::Budget = driver::Budget {
+    max_particle_steps: 1_000_000,
+    max_wall_s: 10.0,
+    max_bytes: 1 << 26,
+};
+
 /// Mutations of a file: bytes overwritten, a tail cut, a block zeroed or set to 0xff.
 #[derive(Debug, Clone)]
 enum Damage {
@@ -227,8 +235,16 @@ fn damaged_snapshots_are_refused_by_the_restart_reader_without_panic_or_huge_all
             if read.is_err() {
                 refused.set(refused.get() + 1);
             }
-            // The restart path as a resumed job takes it: an error, never a panic.
-            let _ = driver::run(&config, resume_dir.path(), Start::Resume, &mut ());
+            // The restart path as a resumed job takes it, within a job's budgets: an
+            // error, never a panic. (Unbounded, a damaged h or position that the reader
+            // cannot tell from a real one can make the resumed run step for hours.)
+            let _ = driver::run_bounded(
+                &config,
+                resume_dir.path(),
+                Start::Resume,
+                &mut (),
+                &RESUME_BUDGET,
+            );
             for entry in std::fs::read_dir(resume_dir.path()).expect("dir") {
                 std::fs::remove_file(entry.expect("entry").path()).expect("clear");
             }
