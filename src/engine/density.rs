@@ -11,7 +11,7 @@
 //! the tests use.
 
 use super::kernel::Kernel;
-use super::neighbours::Tree;
+use super::neighbours::Search;
 use super::pool::column;
 use super::simd;
 use super::space::Space;
@@ -347,16 +347,6 @@ impl<const D: usize> Default for HSolve<D> {
     }
 }
 
-/// Where the h solve finds neighbours beyond a particle's list: the tree, searched
-/// within `margin` times the support of the h wanted.
-pub struct Search<'a, const D: usize> {
-    pub space: &'a Space<D>,
-    pub tree: &'a Tree<D>,
-    pub x: &'a [[f64; D]],
-    pub h: &'a [f64],
-    pub margin: f64,
-}
-
 /// The rates the density pass reads beside the masses: velocities for div v and curl v,
 /// accelerations for d(div v)/dt.
 pub struct Motion<'a, const D: usize> {
@@ -365,9 +355,9 @@ pub struct Motion<'a, const D: usize> {
     pub a: &'a [[f64; D]],
 }
 
-/// Solves h of particle `i` from its current h, first among `candidates` (every b
-/// within `radius`), and, each time h grows past them, among a fresh tree search within
-/// `search.margin` times the support of the h wanted; `None` if it does not converge
+/// Solves h of particle `i` from its current h, first among `listed` (every b within
+/// `radius`), and, each time h grows past them, among a fresh search of `search`'s tree
+/// within `margin` times the support of the h wanted; `None` if it does not converge
 /// (after at most [`WIDER_SEARCHES`] searches).
 #[allow(clippy::too_many_arguments)]
 pub fn solve_h_searching<const D: usize, K: Kernel>(
@@ -375,6 +365,7 @@ pub fn solve_h_searching<const D: usize, K: Kernel>(
     hfact: f64,
     tol: f64,
     mut radius: f64,
+    margin: f64,
     motion: &Motion<D>,
     search: &Search<D>,
     scratch: &mut HSolve<D>,
@@ -390,7 +381,7 @@ pub fn solve_h_searching<const D: usize, K: Kernel>(
         match solve_h::<D, K>(i, guess, hfact, tol, radius, m, v, a, near, candidates) {
             Ok(state) => return Some(state),
             Err(HFailure::NeedsWiderSearch { h: wanted }) => {
-                radius = search.margin * K::RADIUS * wanted.max(guess);
+                radius = margin * K::RADIUS * wanted.max(guess);
                 guess = wanted;
                 wider.clear();
                 let (x, h) = (search.x, search.h);

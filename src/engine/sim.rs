@@ -566,13 +566,7 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         let (block, reach) = (self.params.block, self.list_reach());
         let (hfact, tol) = (self.params.hfact, self.params.h_tolerance);
         let motion = density::Motion { m, v, a: acc };
-        let search = density::Search {
-            space,
-            tree,
-            x,
-            h,
-            margin: SEARCH_MARGIN,
-        };
+        let search = Search::new(tree, space, x, h);
         let results: Result<(), usize> = self.dens.par_iter_mut().enumerate().try_for_each_init(
             || pool.lend(),
             |lent, (i, out)| {
@@ -587,6 +581,7 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                     hfact,
                     tol,
                     radius,
+                    SEARCH_MARGIN,
                     &motion,
                     &search,
                     lent,
