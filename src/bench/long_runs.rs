@@ -6,8 +6,8 @@
 //! For the sound waves the velocity across the wave (y, z) in the last snapshot is
 //! reported too, in units of the amplitude: what grows when the lattice shears apart.
 //!
-//! Depends on `driver` (ordinary runs) and `io::snapshot` (the last snapshot); never
-//! touches the engine.
+//! Depends on `driver` (ordinary runs, through `stress::run_fresh`) and `io::snapshot`
+//! (the last snapshot); never touches the engine.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -15,7 +15,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::driver::{self, Observer, Outcome, RunError, Start};
+use crate::driver::{Observer, RunError};
 use crate::io::{folder, snapshot};
 use crate::spec::{resolve_with_sets, Limits, RunConfig};
 
@@ -233,13 +233,7 @@ pub fn run_long(
     observer: &mut dyn Observer,
 ) -> Result<LongResult, RunError> {
     let config = case.config(quick)?;
-    driver::prepare_folder(dir, true)?;
-    let summary = match driver::run(&config, dir, Start::Fresh, observer)? {
-        Outcome::Finished(s) => s,
-        Outcome::Stopped { step, t } => {
-            return Err(RunError::Setup(format!("stopped at step {step}, t = {t}")))
-        }
-    };
+    let summary = super::stress::run_fresh(&config, dir, observer)?;
     let transverse = if config.scene == "sound_wave" && config.dim > 1 {
         Some(transverse_rms(dir, config.param("amplitude"))?)
     } else {

@@ -276,12 +276,24 @@ pub fn run_kh(
     reference: &KhReference,
     observer: &mut dyn Observer,
 ) -> Result<KhResult, RunError> {
-    let config = kh_config(case);
-    driver::prepare_folder(dir, true)?;
-    if let Outcome::Stopped { step, t } = driver::run(&config, dir, Start::Fresh, observer)? {
-        return Err(RunError::Setup(format!("stopped at step {step}, t = {t}")));
-    }
+    run_fresh(&kh_config(case), dir, observer)?;
     measure_kh(case, dir, reference)
+}
+
+/// Runs `config` fresh in `dir` (emptied first) to its end, on the caller's rayon pool:
+/// the stress suite's cases have no observer that stops them, so a stop is an error.
+pub fn run_fresh(
+    config: &RunConfig,
+    dir: &Path,
+    observer: &mut dyn Observer,
+) -> Result<driver::Summary, RunError> {
+    driver::prepare_folder(dir, true)?;
+    match driver::run(config, dir, Start::Fresh, observer)? {
+        Outcome::Finished(summary) => Ok(summary),
+        Outcome::Stopped { step, t } => {
+            Err(RunError::Setup(format!("stopped at step {step}, t = {t}")))
+        }
+    }
 }
 
 /// Measures the run of `case` in `dir` up to `case.t_end` against `reference`, which

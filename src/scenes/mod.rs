@@ -34,7 +34,7 @@ pub trait Scene: Sync {
     /// unless the run names one: M4 at hfact 1.2 everywhere but where a scene's lattice is
     /// measured to need another (`sound_wave`).
     fn kernel(&self, _dim: u8) -> (KernelKind, f64) {
-        (KernelKind::M4, default_hfact(KernelKind::M4))
+        default_kernel()
     }
     /// The timestepping a run gets unless it asks: block steps where they are measured
     /// to keep the global steps' accuracy and save work (`sedov`), global elsewhere (the
@@ -86,6 +86,11 @@ static SCENES: &[&dyn Scene] = &[
     &field_loop::FieldLoop,
     &orszag_tang::OrszagTang,
 ];
+
+/// The kernel of every scene that does not choose another: M4 at its default hfact.
+pub(crate) fn default_kernel() -> (KernelKind, f64) {
+    (KernelKind::M4, default_hfact(KernelKind::M4))
+}
 
 /// The adiabatic index of a run; 1 for isothermal runs, whose u is not used.
 pub(crate) fn gamma(config: &RunConfig) -> f64 {

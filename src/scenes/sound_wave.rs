@@ -107,7 +107,7 @@ impl Scene for SoundWave {
     }
     fn kernel(&self, dim: u8) -> (KernelKind, f64) {
         match dim {
-            1 => (KernelKind::M4, crate::spec::default_hfact(KernelKind::M4)),
+            1 => super::default_kernel(),
             2 => LATTICE_KERNEL_2D,
             _ => LATTICE_KERNEL_3D,
         }
