@@ -53,6 +53,10 @@ pub enum Command {
         spec: Option<PathBuf>,
         #[arg(long)]
         scene: Option<String>,
+        /// Initial conditions (HDF5, the SWIFT/GADGET IC layout): scene `custom` unless
+        /// --scene or the SPEC.json names another.
+        #[arg(long, value_name = "FILE.h5")]
+        ic: Option<PathBuf>,
         /// Dotted-path overrides, e.g. --set dim=3 --set viscosity.switch=constant.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -117,6 +121,10 @@ pub struct ServeLimits {
     /// Bytes of snapshots one job may write (e.g. 500M, 10G).
     #[arg(long, default_value = "10G", value_parser = parse_bytes)]
     max_job_bytes: u64,
+    /// Bytes of one uploaded initial-conditions file (e.g. 500M, 2G); beyond it, 413.
+    /// A body must also arrive within --body-timeout.
+    #[arg(long, default_value = "2G", value_parser = parse_bytes)]
+    max_upload_bytes: u64,
     /// Jobs queued at once, all callers together; beyond it, 429.
     #[arg(long, default_value_t = 1_000)]
     max_queued: u32,
@@ -207,6 +215,7 @@ impl ServeLimits {
             },
             max_queued: self.max_queued,
             retention: self.retention.0,
+            max_upload_bytes: self.max_upload_bytes,
         }
     }
 }
@@ -399,11 +408,22 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
         Command::Run {
             spec,
             scene,
+            ic,
             set,
             out,
             threads,
             force,
-        } => run(spec, scene, set, out, threads, force),
+        } => run(
+            RunArgs {
+                spec,
+                scene,
+                ic,
+                set,
+            },
+            out,
+            threads,
+            force,
+        ),
         Command::Bench {
             scenes,
             quick,
@@ -464,15 +484,18 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-fn run(
-    spec_path: Option<PathBuf>,
+/// What `spmhd run` resolves a run from.
+struct RunArgs {
+    spec: Option<PathBuf>,
     scene: Option<String>,
+    ic: Option<PathBuf>,
     set: Vec<String>,
-    out: PathBuf,
-    threads: Option<usize>,
-    force: bool,
-) -> anyhow::Result<()> {
-    let value = match (&spec_path, &scene) {
+}
+
+/// The run `spmhd run` asks for, with the initial-conditions file it names (by --ic, or
+/// as `initial_conditions.file` in its SPEC.json).
+fn resolve_run(args: RunArgs) -> anyhow::Result<(spec::RunConfig, Option<PathBuf>)> {
+    let mut value = match (&args.spec, &args.scene) {
         (Some(path), None) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
@@ -480,10 +503,39 @@ fn run(
                 .with_context(|| format!("{} is not JSON", path.display()))?
         }
         (None, Some(name)) => serde_json::json!({ "scene": name }),
-        _ => bail!("give either a SPEC.json or --scene NAME"),
+        (None, None) if args.ic.is_some() => serde_json::json!({ "scene": spec::CUSTOM }),
+        _ => bail!("give either a SPEC.json or --scene NAME (or --ic FILE.h5)"),
     };
-    let config = spec::resolve_with_sets(value, &set, &Limits::default())?;
+    if let Some(path) = &args.ic {
+        value["initial_conditions"] = serde_json::json!({ "file": path.display().to_string() });
+    }
+    for assignment in &args.set {
+        spec::apply_set(&mut value, assignment)?;
+    }
+    let run = spec::RunSpec::from_value(value)?;
+    let limits = Limits::default();
+    let Some(ics) = &run.initial_conditions else {
+        return Ok((run.resolve(&limits)?, None));
+    };
+    let spec::IcSource::File(file) = ics.source()? else {
+        bail!(
+            "initial_conditions: uploads and jobs' snapshots live in the service; use --ic FILE.h5"
+        );
+    };
+    let path = PathBuf::from(file);
+    let summary = crate::ic::inspect(&path, limits.max_particles)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let sha256 = crate::io::snapshot::sha256_file(&path)?.sha256;
+    let found = spec::FoundIc { summary, sha256 };
+    Ok((run.resolve_from(&limits, Some(&found))?, Some(path)))
+}
+
+fn run(args: RunArgs, out: PathBuf, threads: Option<usize>, force: bool) -> anyhow::Result<()> {
+    let (config, ic) = resolve_run(args)?;
     driver::prepare_folder(&out, force)?;
+    if let Some(path) = &ic {
+        driver::place_initial_conditions(path, &out)?;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()?;

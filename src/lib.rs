@@ -21,6 +21,7 @@ pub mod bench;
 pub mod cli;
 pub mod driver;
 pub mod engine;
+pub mod ic;
 pub mod io;
 pub mod net;
 pub mod records;

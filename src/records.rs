@@ -25,6 +25,10 @@ pub struct DiagnosticsRow {
     pub e_kin: f64,
     pub e_int: f64,
     pub e_mag: f64,
+    /// Potential energy in the external field; runs with one only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub e_pot: Option<f64>,
+    /// e_kin + e_int + e_mag (+ e_pot).
     pub e_tot: f64,
     pub momentum: [f64; 3],
     pub angular_momentum: [f64; 3],

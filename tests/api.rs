@@ -802,6 +802,7 @@ fn row(step: u64) -> spmhd::driver::DiagnosticsRow {
         e_kin: 1.0,
         e_int: 1.0,
         e_mag: 0.0,
+        e_pot: None,
         e_tot: 2.0,
         momentum: [0.0; 3],
         angular_momentum: [0.0; 3],
@@ -1279,7 +1280,14 @@ async fn the_documented_specification_is_the_catalogue_scene_by_scene() {
         .expect("a discriminator mapping");
     let catalogue = spmhd::scenes::catalogue();
     let scenes = catalogue["scenes"].as_array().expect("scenes");
-    assert_eq!(mapping.len(), scenes.len(), "one schema per scene");
+    // The catalogue's scenes, and `custom` (runs from initial conditions alone).
+    assert_eq!(mapping.len(), scenes.len() + 1, "one schema per scene");
+    let custom = &schemas["RunSpec_custom"];
+    assert_eq!(custom["properties"]["scene"]["const"], "custom");
+    assert_eq!(
+        custom["required"],
+        serde_json::json!(["scene", "initial_conditions"])
+    );
     for scene in scenes {
         let name = scene["name"].as_str().expect("name");
         let variant = &schemas[format!("RunSpec_{name}")];
@@ -1332,4 +1340,374 @@ async fn the_documented_specification_is_the_catalogue_scene_by_scene() {
             "{name}: mhd is documented exactly for the magnetic scenes"
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Uploads and jobs from initial conditions
+
+use spmhd::io::snapshot::{Column, ColumnData, Snapshot, SnapshotHeader};
+
+/// A valid 2D IC file of an 4 x 4 lattice in the unit box, as bytes, after `spoil` has
+/// had its way with the header and columns.
+fn ic_file(spoil: impl FnOnce(&mut SnapshotHeader, &mut Vec<Column>)) -> Vec<u8> {
+    let n = 16;
+    let x: Vec<f64> = (0..n)
+        .flat_map(|i| {
+            [
+                ((i % 4) as f64 + 0.5) / 4.0,
+                ((i / 4) as f64 + 0.5) / 4.0,
+                0.0,
+            ]
+        })
+        .collect();
+    let f = |name: &str, width: usize, values: Vec<f64>| Column {
+        name: name.into(),
+        data: ColumnData::F64 { width, values },
+    };
+    let mut columns = vec![
+        f("Coordinates", 3, x),
+        f("Velocities", 3, vec![0.0; 3 * n]),
+        f("Masses", 1, vec![1.0 / n as f64; n]),
+        f("InternalEnergies", 1, vec![1.0; n]),
+        Column {
+            name: "ParticleIDs".into(),
+            data: ColumnData::U64((0..n as u64).collect()),
+        },
+    ];
+    let mut header = SnapshotHeader {
+        time: 0.0,
+        dimension: 2,
+        num_part: n as u64,
+        box_size: [1.0, 1.0, 0.0],
+        origin: [0.0; 3],
+        scene: "test".into(),
+        step: 0,
+        specification: String::new(),
+        code_name: "test".into(),
+        code_version: String::new(),
+        git_revision: String::new(),
+        restart: Default::default(),
+    };
+    spoil(&mut header, &mut columns);
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("ic.h5");
+    spmhd::io::snapshot::write_snapshot(&path, &{ Snapshot { header, columns } }).expect("write");
+    std::fs::read(&path).expect("read")
+}
+
+fn column<'a>(cols: &'a mut [Column], name: &str) -> &'a mut ColumnData {
+    &mut cols
+        .iter_mut()
+        .find(|c| c.name == name)
+        .expect("column")
+        .data
+}
+
+fn set_f64(cols: &mut [Column], name: &str, row: usize, value: f64) {
+    if let ColumnData::F64 { values, .. } = column(cols, name) {
+        values[row] = value;
+    }
+}
+
+async fn upload(app: &App, bytes: Vec<u8>) -> (StatusCode, Value) {
+    let req = Request::post("/v1/uploads")
+        .header(header::CONTENT_TYPE, "application/x-hdf5")
+        .body(Body::from(bytes))
+        .expect("request");
+    send(app, req).await
+}
+
+/// Every class of bad file gets a 422 that names the dataset or attribute, nothing is
+/// kept, and no job is queued.
+#[tokio::test]
+async fn bad_initial_conditions_files_are_refused_naming_the_dataset() {
+    let app = app_with(Limits {
+        max_particles: 10_000,
+        ..Limits::default()
+    })
+    .await;
+    type Spoil = Box<dyn FnOnce(&mut SnapshotHeader, &mut Vec<Column>)>;
+    let cases: Vec<(&str, Spoil)> = vec![
+        (
+            "/PartType0/Masses",
+            Box::new(|_, c| c.retain(|c| c.name != "Masses")),
+        ),
+        (
+            "/PartType0/Masses",
+            Box::new(|_, c| {
+                *column(c, "Masses") = ColumnData::F64 {
+                    width: 2,
+                    values: vec![1.0; 32],
+                }
+            }),
+        ),
+        (
+            "/PartType0/Masses",
+            Box::new(|_, c| *column(c, "Masses") = ColumnData::U64(vec![1; 16])),
+        ),
+        (
+            "/PartType0/Coordinates",
+            Box::new(|_, c| set_f64(c, "Coordinates", 4, f64::NAN)),
+        ),
+        (
+            "/PartType0/Velocities",
+            Box::new(|_, c| set_f64(c, "Velocities", 7, f64::INFINITY)),
+        ),
+        (
+            "/PartType0/Masses",
+            Box::new(|_, c| set_f64(c, "Masses", 3, -1.0)),
+        ),
+        (
+            "/PartType0/InternalEnergies",
+            Box::new(|_, c| set_f64(c, "InternalEnergies", 3, 0.0)),
+        ),
+        (
+            "/PartType0/ParticleIDs",
+            Box::new(|_, c| *column(c, "ParticleIDs") = ColumnData::U64(vec![5; 16])),
+        ),
+        // A 2D file whose particles have a z.
+        (
+            "/PartType0/Coordinates",
+            Box::new(|_, c| set_f64(c, "Coordinates", 5, 0.25)),
+        ),
+        ("/Header/Dimension", Box::new(|h, _| h.dimension = 4)),
+        (
+            "/Header/BoxSize",
+            Box::new(|h, _| h.box_size = [0.0, 1.0, 0.0]),
+        ),
+    ];
+    for (field, spoil) in cases {
+        let (status, body) = upload(&app, ic_file(spoil)).await;
+        assert_error(status, &body, StatusCode::UNPROCESSABLE_ENTITY, field);
+        assert_eq!(
+            body["error"]["code"], "invalid_initial_conditions",
+            "{body}"
+        );
+    }
+    let (status, body) = upload(&app, b"not HDF5 at all".to_vec()).await;
+    assert_error(status, &body, StatusCode::UNPROCESSABLE_ENTITY, "file");
+    // More particles than the server runs, refused from the header: a file that
+    // declares a billion rows is not read.
+    let huge = ic_file(|_, _| {});
+    let small = app_with(Limits {
+        max_particles: 10,
+        ..Limits::default()
+    })
+    .await;
+    let (status, body) = upload(&small, huge).await;
+    assert_error(
+        status,
+        &body,
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "/Header/NumPart_Total",
+    );
+    let uploads = app.worker.uploads_dir().read_dir().map_or(0, |d| d.count());
+    assert_eq!(
+        uploads, 0,
+        "refused files are not kept, not even half-written"
+    );
+    assert_eq!(app.store.count_jobs().await.expect("count"), 0);
+}
+
+/// An upload answers 201 with its size, SHA-256, particles and fields; a job runs from
+/// it with the resolved specification naming the file; while that job is queued the
+/// upload cannot be deleted (409); once it is cancelled it can (204), and is gone (404).
+#[tokio::test]
+async fn an_upload_is_kept_checked_and_held_while_a_job_needs_it() {
+    let app = app().await;
+    let bytes = ic_file(|_, _| {});
+    let (status, up) = upload(&app, bytes.clone()).await;
+    assert_eq!(status, StatusCode::CREATED, "{up}");
+    use sha2::Digest;
+    let sha = hex::encode(sha2::Sha256::digest(&bytes));
+    assert_eq!(up["sha256"], sha);
+    assert_eq!(up["bytes"], bytes.len());
+    assert_eq!(up["particles"], 16);
+    assert_eq!(up["dim"], 2);
+    let id = up["id"].as_str().expect("id").to_string();
+    let (status, again) = get(&app, &format!("/v1/uploads/{id}")).await;
+    assert_eq!((status, &again["sha256"]), (StatusCode::OK, &up["sha256"]));
+
+    let spec = json!({"scene": "custom", "initial_conditions": {"upload": id}, "t_end": 0.1});
+    let (status, job) = submit(&app, spec).await;
+    assert_eq!(status, StatusCode::CREATED, "{job}");
+    let ics = &job["spec"]["initial_conditions"];
+    assert_eq!(
+        (&ics["upload"], &ics["sha256"], &ics["particles"]),
+        (&json!(id), &json!(sha), &json!(16))
+    );
+    let uri = format!("/v1/uploads/{id}");
+    let delete = || Request::delete(uri.as_str()).body(Body::empty()).unwrap();
+    let (status, body) = send(&app, delete()).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+    assert_eq!(body["error"]["code"], "in_use");
+    let cancel = format!("/v1/jobs/{}/cancel", job["id"].as_str().unwrap());
+    let (status, _) = post_json(&app, &cancel, "").await;
+    assert!(status.is_success(), "{status}");
+    let (status, _) = send(&app, delete()).await;
+    assert_eq!(status, StatusCode::NO_CONTENT);
+    let (status, _) = get(&app, &uri).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    assert!(!app.worker.upload_path(&id).exists());
+}
+
+/// Jobs from initial conditions that cannot run are refused naming the field, and
+/// nothing is queued: an upload or job that does not exist, a snapshot a job does not
+/// have, a path, particles outside the periodic box, a dimension other than the file's,
+/// and an external field along a periodic axis.
+#[tokio::test]
+async fn jobs_from_initial_conditions_that_cannot_run_are_refused() {
+    let app = app().await;
+    let (_, up) = upload(&app, ic_file(|_, _| {})).await;
+    let id = up["id"].as_str().expect("id").to_string();
+    let (_, outside) = upload(&app, ic_file(|_, c| set_f64(c, "Coordinates", 0, -0.1))).await;
+    let outside = outside["id"].as_str().expect("id").to_string();
+    let unprocessable = StatusCode::UNPROCESSABLE_ENTITY;
+    let cases = [
+        (
+            json!({"scene": "custom", "initial_conditions": {"upload": "nope"}}),
+            "initial_conditions.upload",
+        ),
+        (
+            json!({"scene": "custom", "initial_conditions": {"job": "nope", "snapshot": 0}}),
+            "initial_conditions.job",
+        ),
+        (
+            json!({"scene": "custom", "initial_conditions": {"file": "/etc/passwd"}}),
+            "initial_conditions.file",
+        ),
+        (
+            json!({"scene": "custom", "initial_conditions": {"upload": outside}}),
+            "initial_conditions",
+        ),
+        (json!({"scene": "custom"}), "initial_conditions"),
+        (
+            json!({"scene": "custom", "initial_conditions": {"upload": id}, "dim": 3}),
+            "dim",
+        ),
+        (
+            json!({"scene": "custom", "initial_conditions": {"upload": id},
+                   "external": {"uniform": [0.0, -1.0, 0.0]}}),
+            "external.uniform",
+        ),
+        (
+            json!({"scene": "custom", "initial_conditions": {"upload": id, "sha256": "00"}}),
+            "initial_conditions.sha256",
+        ),
+        (
+            json!({"scene": "sod", "initial_conditions": {"upload": id}}),
+            "initial_conditions",
+        ),
+        (
+            json!({"scene": "sod", "boundaries": {"x": "open"}}),
+            "boundaries",
+        ),
+    ];
+    for (spec, field) in cases {
+        let (status, body) = submit(&app, spec.clone()).await;
+        assert_error(status, &body, unprocessable, field);
+    }
+    // A job that exists but has no such snapshot.
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let spec = json!({"scene": "sod", "initial_conditions":
+        {"job": job["id"], "snapshot": 3}});
+    let (status, body) = submit(&app, spec).await;
+    assert_error(status, &body, unprocessable, "initial_conditions.snapshot");
+    assert_eq!(app.store.count_jobs().await.expect("count"), 1);
+}
+
+/// Another token's upload is not there: 404 to read or delete, and 422 to run from.
+#[tokio::test]
+async fn another_tokens_upload_is_not_found() {
+    let app = app().await;
+    let alice = app
+        .store
+        .create_token("alice", false)
+        .await
+        .unwrap()
+        .unwrap()
+        .secret;
+    let bob = app
+        .store
+        .create_token("bob", false)
+        .await
+        .unwrap()
+        .unwrap()
+        .secret;
+    let as_token = |req: axum::http::request::Builder, t: &str| {
+        req.header(header::AUTHORIZATION, format!("Bearer {t}"))
+    };
+    let req = as_token(Request::post("/v1/uploads"), &alice)
+        .body(Body::from(ic_file(|_, _| {})))
+        .unwrap();
+    let (status, up) = send(&app, req).await;
+    assert_eq!(status, StatusCode::CREATED, "{up}");
+    let uri = format!("/v1/uploads/{}", up["id"].as_str().unwrap());
+    let (status, _) = send(
+        &app,
+        as_token(Request::get(&uri), &bob)
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    let req = as_token(Request::delete(&uri), &bob)
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, req).await.0, StatusCode::NOT_FOUND);
+    let spec = json!({"scene": "custom", "initial_conditions": {"upload": up["id"]}});
+    let req = as_token(Request::post("/v1/jobs"), &bob)
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(spec.to_string()))
+        .unwrap();
+    let (status, body) = send(&app, req).await;
+    assert_error(
+        status,
+        &body,
+        StatusCode::UNPROCESSABLE_ENTITY,
+        "initial_conditions.upload",
+    );
+    let (status, _) = send(
+        &app,
+        as_token(Request::get(&uri), &alice)
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(status, StatusCode::OK);
+}
+
+/// A body past --max-upload-bytes is cut off with 413, whether or not it declares its
+/// length, and nothing is kept.
+#[tokio::test]
+async fn an_upload_over_the_limit_is_413_and_not_kept() {
+    let app = app().await;
+    let service = api::ServiceLimits {
+        max_upload_bytes: 1024,
+        ..api::ServiceLimits::default()
+    };
+    let router = api::router(AppState::with_service(app.worker.clone(), service));
+    let big = vec![0u8; 4096];
+    for declared in [true, false] {
+        let mut req = Request::post("/v1/uploads");
+        let body = if declared {
+            req = req.header(header::CONTENT_LENGTH, big.len());
+            Body::from(big.clone())
+        } else {
+            let chunks = big.chunks(512).map(|c| Ok::<_, std::io::Error>(c.to_vec()));
+            Body::from_stream(futures::stream::iter(chunks.collect::<Vec<_>>()))
+        };
+        let response = router
+            .clone()
+            .oneshot(req.body(body).unwrap())
+            .await
+            .unwrap();
+        assert_eq!(
+            response.status(),
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "declared {declared}"
+        );
+    }
+    let uploads = app.worker.uploads_dir().read_dir().map_or(0, |d| d.count());
+    assert_eq!(uploads, 0);
 }

@@ -85,6 +85,7 @@ fn snapshot(rows: usize) -> Snapshot {
             dimension: 3,
             num_part: rows as u64,
             box_size: [1.0, 0.1, 0.1],
+            origin: [0.0; 3],
             scene: "sod".into(),
             step: 17,
             specification: r#"{"scene":"sod","dim":3,"resolution":64}"#.into(),

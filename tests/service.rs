@@ -391,3 +391,88 @@ async fn sigterm_requeues_the_running_job_which_resumes_at_the_next_start() {
     assert_eq!(job["attempts"], 2, "{job}");
     check_snapshots(&c, &second, &id).await;
 }
+
+/// The real server: a job branched from another's snapshot with a longer t_end ends
+/// where one job run to that t_end does, bit for bit; a downloaded snapshot uploaded
+/// back runs as scene `custom`; and each job's folder holds its own link to its
+/// initial conditions, so the upload can go once the job has started.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_branch_ends_where_one_job_does_and_an_uploaded_snapshot_runs() {
+    let _turn = turn().await;
+    let data = tempfile::tempdir().expect("tempdir");
+    let server = Server::start(data.path(), &["--workers", "2", "--threads", "1"]);
+    let c = client();
+    let done = Duration::from_secs(120);
+    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
+    let with_end = |t: f64| {
+        let mut s = base.clone();
+        s["t_end"] = json!(t);
+        s
+    };
+    let short = submit(&c, &server, &with_end(0.1)).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let long = submit(&c, &server, &with_end(0.2)).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    for id in [&short, &long] {
+        let job = wait_for(&c, &server, id, done, is_final).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+    }
+    let mut branch = with_end(0.2);
+    branch["initial_conditions"] = json!({"job": short, "snapshot": 2});
+    let branch = submit(&c, &server, &branch).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let job = wait_for(&c, &server, &branch, done, is_final).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let last = |id: &str| {
+        let dir = data.path().join("jobs").join(id);
+        let snaps = spmhd::io::folder::list_complete_snapshots(&dir).expect("list");
+        read_snapshot(&snaps.last().expect("snapshots").1).expect("read")
+    };
+    assert!(last(&branch).columns == last(&long).columns);
+    let whole = get_json(&c, &server.url(&format!("/v1/jobs/{long}"))).await;
+    assert_eq!(job["summary"]["errors"], whole["summary"]["errors"]);
+
+    // The long job's first snapshot, downloaded and uploaded back, runs as `custom`.
+    let snaps = check_snapshots(&c, &server, &long).await;
+    let bytes = download(
+        &c,
+        &server,
+        snaps[0]["href"].as_str().unwrap(),
+        snaps[0]["sha256"].as_str().unwrap(),
+    )
+    .await;
+    let r = c
+        .post(server.url("/v1/uploads"))
+        .body(bytes)
+        .send()
+        .await
+        .expect("upload");
+    assert_eq!(r.status(), 201);
+    let up: Value = r.json().await.expect("json");
+    let spec = json!({"scene": "custom", "initial_conditions": {"upload": up["id"]},
+        "t_end": 0.05, "snapshot_interval": 0.05});
+    let custom = submit(&c, &server, &spec).await["id"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let job = wait_for(&c, &server, &custom, done, is_final).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    assert!(data
+        .path()
+        .join("jobs")
+        .join(&custom)
+        .join(spmhd::driver::IC_FILE)
+        .exists());
+    let gone = c
+        .delete(server.url(&format!("/v1/uploads/{}", up["id"].as_str().unwrap())))
+        .send()
+        .await
+        .expect("delete");
+    assert_eq!(gone.status(), 204);
+}

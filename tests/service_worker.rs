@@ -79,6 +79,7 @@ impl FakeRunner {
                 e_kin: 1.0,
                 e_int: 1.0,
                 e_mag: 0.0,
+                e_pot: None,
                 e_tot: 2.0,
                 momentum: [0.0; 3],
                 angular_momentum: [0.0; 3],
@@ -112,6 +113,7 @@ impl FakeRunner {
             errors: BTreeMap::from([("density_l1".to_string(), 0.01)]),
             conservation: BTreeMap::new(),
             not_conserved: BTreeMap::new(),
+            initial_conditions: None,
         }))
     }
 }

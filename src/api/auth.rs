@@ -69,6 +69,13 @@ pub async fn authenticate(State(s): State<AppState>, mut req: Request, next: Nex
             Err(e) => return ApiError::from(e).into_response(),
         }
     }
+    if let Some(id) = upload_in_path(path) {
+        match s.store.upload_owner(id).await {
+            Ok(Some(owner)) if caller.sees(owner.as_deref()) => {}
+            Ok(_) => return super::uploads::upload_not_found(id).into_response(),
+            Err(e) => return ApiError::from(e).into_response(),
+        }
+    }
     req.extensions_mut().insert(caller);
     next.run(req).await
 }
@@ -116,6 +123,11 @@ fn bearer(headers: &HeaderMap) -> Result<&str, ApiError> {
 }
 
 /// The job id of a path `/v1/jobs/{id}` or `/v1/jobs/{id}/...`.
+fn upload_in_path(path: &str) -> Option<&str> {
+    let id = path.strip_prefix("/v1/uploads/")?;
+    (!id.is_empty() && !id.contains('/')).then_some(id)
+}
+
 fn job_in_path(path: &str) -> Option<&str> {
     let rest = path.strip_prefix("/v1/jobs/")?;
     let id = rest.split('/').next()?;

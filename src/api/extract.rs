@@ -54,12 +54,16 @@ impl<S: Send + Sync> FromRequest<S> for SpecBody {
     }
 }
 
-/// No field of a specification is an array, but serde reads a struct from one (its
-/// fields in order, so `"mhd": [true]` would set `cleaning`): the body is checked for
-/// arrays, so that what the OpenAPI document says an object must be is one.
+/// The fields of a specification that are arrays (vectors of 3 numbers).
+const ARRAY_FIELDS: [&str; 2] = ["external.uniform", "external.point_mass.position"];
+
+/// No other field of a specification is an array, but serde reads a struct from one
+/// (its fields in order, so `"mhd": [true]` would set `cleaning`): the body is checked
+/// for arrays, so that what the OpenAPI document says an object must be is one.
 fn refuse_arrays(text: &str) -> Result<(), SpecError> {
     fn walk(value: &Value, path: &str) -> Result<(), SpecError> {
         match value {
+            Value::Array(_) if ARRAY_FIELDS.contains(&path) => Ok(()),
             Value::Array(_) => Err(SpecError::new(
                 "invalid_type",
                 path,

@@ -10,7 +10,7 @@
 //!   submit a form or a `fetch` to it (CSRF: the browser names the page's origin).
 //!   Without a `Host` at all the answer is 400, as RFC 9112 §3.2 asks.
 //! - [`refuse_large_bodies`]: a `Content-Length` over [`BODY_LIMIT`] is 413 at once,
-//!   before a byte of the body is read.
+//!   before a byte of the body is read (uploads have a limit of their own).
 //!
 //! This server's names: the address it listens on; `localhost` and the loopback
 //! addresses when it listens on loopback; any IP literal when it listens on all
@@ -182,6 +182,10 @@ fn is_safe(method: &Method) -> bool {
 /// Middleware: 413 for a declared `Content-Length` over the body limit, before the
 /// body is read (a chunked body is cut at the limit by the extractors instead).
 pub async fn refuse_large_bodies(request: Request, next: Next) -> Response {
+    // Uploads stream to disk under their own limit (`uploads::create`).
+    if request.method() == Method::POST && request.uri().path() == "/v1/uploads" {
+        return next.run(request).await;
+    }
     let declared = request
         .headers()
         .get(header::CONTENT_LENGTH)

@@ -12,6 +12,7 @@ use super::error::ApiError;
 use super::extract::{canonical_u64, ApiQuery, SpecBody};
 use super::AppState;
 use crate::driver::Progress;
+use crate::spec::{FoundIc, IcSource, InitialConditionsSpec, SpecError};
 use crate::store::{CancelState, Created, Cursor, Deleted, Job, JobStatus, ListQuery};
 
 pub const DEFAULT_LIMIT: u32 = 50;
@@ -27,7 +28,11 @@ pub async fn create(
     Extension(caller): Extension<Caller>,
     SpecBody(spec): SpecBody,
 ) -> Result<impl IntoResponse, ApiError> {
-    let config = spec.resolve(&s.limits)?;
+    let found = match &spec.initial_conditions {
+        Some(ics) => Some(find_initial_conditions(&s, &caller, ics).await?),
+        None => None,
+    };
+    let config = spec.resolve_from(&s.limits, found.as_ref())?;
     let owner = caller.owner();
     let quota = s.service.quota;
     let usage = s.store.usage(owner).await?;
@@ -75,6 +80,69 @@ pub async fn create(
         [(header::LOCATION, location)],
         Json(view(&job)),
     ))
+}
+
+/// The file a specification's `initial_conditions` name, checked; 422 naming the field
+/// for a source that does not exist, that the caller may not see, or that is a path.
+async fn find_initial_conditions(
+    s: &AppState,
+    caller: &Caller,
+    ics: &InitialConditionsSpec,
+) -> Result<FoundIc, ApiError> {
+    let missing = |field: &str, what: String| {
+        ApiError::Spec(SpecError::new(
+            "unknown_initial_conditions",
+            format!("initial_conditions.{field}"),
+            format!("{what} does not exist"),
+        ))
+    };
+    match ics.source()? {
+        IcSource::Upload(id) => {
+            let upload = s.store.get_upload(id).await?;
+            match upload.filter(|u| caller.sees(u.owner.as_deref())) {
+                Some(u) => Ok(FoundIc {
+                    summary: u.summary,
+                    sha256: u.sha256,
+                }),
+                None => Err(missing("upload", format!("upload '{id}'"))),
+            }
+        }
+        IcSource::Job { job, snapshot } => {
+            let visible = s
+                .store
+                .get_job(job)
+                .await?
+                .filter(|j| caller.sees(j.owner.as_deref()));
+            if visible.is_none() {
+                return Err(missing("job", format!("job '{job}'")));
+            }
+            let snap = s.store.get_snapshot(job, snapshot).await?.ok_or_else(|| {
+                missing("snapshot", format!("snapshot {snapshot} of job '{job}'"))
+            })?;
+            let path = s.worker.job_dir(job).join(&snap.path);
+            let limit = s.limits.max_particles;
+            let summary = tokio::task::spawn_blocking(move || crate::ic::inspect(&path, limit))
+                .await
+                .map_err(|e| ApiError::Io(std::io::Error::other(e.to_string())))?
+                .map_err(|e| {
+                    ApiError::Spec(SpecError::new(
+                        "invalid_initial_conditions",
+                        "initial_conditions.snapshot",
+                        format!("{}: {}", e.place, e.message),
+                    ))
+                })?;
+            Ok(FoundIc {
+                summary,
+                sha256: snap.sha256,
+            })
+        }
+        IcSource::File(_) => Err(ApiError::Spec(SpecError::new(
+            "unsupported",
+            "initial_conditions.file",
+            "a file path is for the command line (spmhd run --ic FILE); upload the file \
+             with POST /v1/uploads",
+        ))),
+    }
 }
 
 /// Query of `GET /v1/jobs`; values are parsed by hand so that errors name the parameter.

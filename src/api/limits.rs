@@ -23,6 +23,7 @@ pub async fn limits(
         "max_wall_s": budget.max_wall_s.is_finite().then_some(budget.max_wall_s),
         "max_job_bytes": budget.max_bytes,
         "max_body_bytes": super::BODY_LIMIT,
+        "max_upload_bytes": l.max_upload_bytes,
         "max_queued": l.max_queued,
         "retention_s": l.retention.map(|d| d.as_secs()),
         "quota": {

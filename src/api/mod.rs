@@ -19,6 +19,7 @@ pub mod limits;
 pub mod openapi;
 pub mod scenes;
 pub mod snapshots;
+pub mod uploads;
 
 use axum::extract::DefaultBodyLimit;
 use axum::extract::{MatchedPath, Request};
@@ -62,6 +63,8 @@ pub struct ServiceLimits {
     pub max_queued: u32,
     /// Finished jobs older than this are deleted; `None` keeps them.
     pub retention: Option<std::time::Duration>,
+    /// Bytes of one uploaded initial-conditions file.
+    pub max_upload_bytes: u64,
 }
 
 impl Default for ServiceLimits {
@@ -76,6 +79,7 @@ impl Default for ServiceLimits {
             },
             max_queued: 1_000,
             retention: None,
+            max_upload_bytes: uploads::DEFAULT_MAX_UPLOAD_BYTES,
         }
     }
 }
@@ -166,6 +170,9 @@ pub fn routes() -> Vec<Route> {
             "/v1/jobs/{id}/snapshots/{index}",
             snapshots::download,
         ),
+        route(Method::POST, "/v1/uploads", uploads::create),
+        route(Method::GET, "/v1/uploads/{id}", uploads::get),
+        route(Method::DELETE, "/v1/uploads/{id}", uploads::delete),
         route(Method::GET, "/v1/scenes", scenes::catalogue),
         route(Method::GET, "/v1/limits", limits::limits),
         route(Method::GET, "/healthz", health::healthz),

@@ -1,17 +1,21 @@
 //! `summary.json`'s conservation block: the relative drift of each quantity that the
 //! run's geometry conserves, and for each one it does not, the reason it is left out.
 //!
-//! - `energy`: |E - E0| / |E0| with E = e_kin + e_int + e_mag, always (fixed particles do
-//!   no work, and periodic images exchange none).
+//! - `energy`: |E - E0| / |E0| with E = e_kin + e_int + e_mag + e_pot, always (fixed
+//!   particles do no work, periodic images exchange none, and an external field's work
+//!   is the fall of e_pot).
 //! - `momentum`: |P - P0| / sum_i m_i |v_i|, where no particle is held fixed: pair forces
 //!   are antisymmetric and periodic and open axes are both invariant under translation.
 //!   Walls of fixed particles take up momentum, so runs with walls leave it out; so do
 //!   MHD runs with the Borve correction, whose force -B_a (div B)_a is no pair force
 //!   (it is what keeps the tensile instability away, at that price).
+//!   An external field takes up momentum too.
 //! - `angular_momentum`: |L - L0| / sum_i m_i |v_i| |x_i| over the components L_k whose
 //!   plane (the two other axes) lies in the run's dimensions with both axes open and no
 //!   walls: a periodic box is not invariant under rotation (pairs across its faces exert
-//!   a torque), and a 1D run has no rotation at all.
+//!   a torque), and a 1D run has no rotation at all. A uniform field exerts a torque;
+//!   about a point mass, L is taken about the mass (L - x_M x P), which its central
+//!   force leaves alone.
 //!
 //! **Depends on**: `engine::state` (totals, domain, the final state). **Never touches**:
 //! files.
@@ -19,6 +23,8 @@
 use std::collections::BTreeMap;
 
 use crate::engine::state::{Domain, ParticleState, Totals};
+use crate::engine::vec;
+use crate::spec::External;
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
@@ -31,26 +37,50 @@ pub struct Conservation {
     pub left_out: BTreeMap<String, String>,
 }
 
-/// The block for a run of `dim` dimensions in `domain` (`borve` if it has the Borve
-/// correction), from its initial totals, its final totals and its final state.
+/// What decides which quantities a run conserves.
+#[derive(Debug, Clone, Copy)]
+pub struct Geometry<'a> {
+    pub dim: u8,
+    pub domain: &'a Domain,
+    /// Whether the run has the Borve correction.
+    pub borve: bool,
+    pub external: Option<&'a External>,
+}
+
+const UNIFORM: &str = "the uniform external field exerts a force and a torque";
+const POINT_MASS: &str = "the point mass pulls on the fluid";
+
+/// The block for a run of geometry `g`, from its initial totals, its final totals and
+/// its final state.
 pub fn measure(
-    dim: u8,
-    domain: &Domain,
-    borve: bool,
+    g: Geometry<'_>,
     initial: &Totals,
     now: &Totals,
     state: &ParticleState,
 ) -> Conservation {
+    let Geometry {
+        dim,
+        domain,
+        borve,
+        external,
+    } = g;
+    let uniform = external.is_some_and(|e| e.uniform.is_some_and(|g| g != [0.0; 3]));
+    let centre = external.and_then(|e| e.point_mass).map(|p| p.position);
     let mut c = Conservation::default();
-    let e0 = initial.e_kin + initial.e_int + initial.e_mag;
-    let e1 = now.e_kin + now.e_int + now.e_mag;
+    let e0 = initial.energy();
+    let e1 = now.energy();
     c.drifts.insert(
         "energy".to_string(),
         (e1 - e0).abs() / e0.abs().max(f64::MIN_POSITIVE),
     );
     let (p_scale, l_scale) = scales(state);
     let walls = state.fixed.iter().any(|&f| f);
-    if let Some(reason) = momentum_breaker(walls, borve) {
+    let field = if uniform {
+        Some(UNIFORM)
+    } else {
+        centre.map(|_| POINT_MASS)
+    };
+    if let Some(reason) = field.or_else(|| momentum_breaker(walls, borve)) {
         c.left_out
             .insert("momentum".to_string(), reason.to_string());
     } else {
@@ -63,7 +93,11 @@ pub fn measure(
     let mut kept = Vec::new();
     for k in 0..3 {
         let borve_torque = || borve.then(|| BORVE.to_string());
-        match rotation_breaker(dim, domain, walls, k).or_else(borve_torque) {
+        let field_torque = || uniform.then(|| UNIFORM.to_string());
+        let breaker = rotation_breaker(dim, domain, walls, k)
+            .or_else(borve_torque)
+            .or_else(field_torque);
+        match breaker {
             None => kept.push(k),
             Some(reason) => {
                 c.left_out
@@ -81,14 +115,14 @@ pub fn measure(
         c.left_out
             .insert("angular_momentum".to_string(), unique.join("; "));
     } else {
+        // About the point mass, if there is one: L - x_M x P.
+        let about = |t: &Totals| match centre {
+            Some(x) => vec::sub(&t.angular_momentum, &vec::cross3(&x, &t.momentum)),
+            None => t.angular_momentum,
+        };
         c.drifts.insert(
             "angular_momentum".to_string(),
-            drift(
-                &now.angular_momentum,
-                &initial.angular_momentum,
-                &kept,
-                l_scale,
-            ),
+            drift(&about(now), &about(initial), &kept, l_scale),
         );
     }
     c
@@ -185,11 +219,58 @@ mod tests {
         }
     }
 
+    fn geometry(dim: u8, domain: &Domain, borve: bool) -> Geometry<'_> {
+        Geometry {
+            dim,
+            domain,
+            borve,
+            external: None,
+        }
+    }
+
+    /// Angular momentum about a point mass is L - x_M x P: a ring orbiting a mass away
+    /// from the origin keeps it while L about the origin changes; momentum is left out.
+    #[test]
+    fn a_point_mass_keeps_angular_momentum_about_itself() {
+        let external = External {
+            uniform: None,
+            point_mass: Some(crate::spec::PointMass {
+                position: [1.0, 0.0, 0.0],
+                gm: 1.0,
+                softening: 0.1,
+            }),
+        };
+        let open = domain([false; 3]);
+        let g = Geometry {
+            external: Some(&external),
+            ..geometry(3, &open, false)
+        };
+        // P along y changes by 1; L about the origin changes by x_M x dP = (0, 0, 1).
+        let (t0, t1) = (
+            totals([0.0; 3], [0.0; 3]),
+            totals([0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+        );
+        let c = measure(g, &t0, &t1, &state(false));
+        assert_eq!(c.drifts["angular_momentum"], 0.0);
+        assert!(c.left_out["momentum"].contains("point mass"));
+        let uniform = External {
+            uniform: Some([0.0, -1.0, 0.0]),
+            point_mass: None,
+        };
+        let g = Geometry {
+            external: Some(&uniform),
+            ..g
+        };
+        let c = measure(g, &t0, &t1, &state(false));
+        assert_eq!(c.drifts.keys().collect::<Vec<_>>(), ["energy"]);
+    }
+
     fn totals(p: [f64; 3], l: [f64; 3]) -> Totals {
         Totals {
             e_kin: 1.0,
             e_int: 1.0,
             e_mag: 0.0,
+            e_pot: 0.0,
             momentum: p,
             angular_momentum: l,
         }
@@ -202,9 +283,7 @@ mod tests {
             totals([1e-3, 0.0, 0.0], [0.5; 3]),
         );
         let c = measure(
-            2,
-            &domain([true, true, false]),
-            false,
+            geometry(2, &domain([true, true, false]), false),
             &t0,
             &t1,
             &state(false),
@@ -218,7 +297,12 @@ mod tests {
     #[test]
     fn the_borve_correction_leaves_momentum_out_and_keeps_energy() {
         let (t0, t1) = (totals([0.0; 3], [0.0; 3]), totals([1e-3; 3], [0.5; 3]));
-        let c = measure(2, &domain([false; 3]), true, &t0, &t1, &state(false));
+        let c = measure(
+            geometry(2, &domain([false; 3]), true),
+            &t0,
+            &t1,
+            &state(false),
+        );
         assert!(c.drifts.contains_key("energy"));
         assert!(!c.drifts.contains_key("momentum"));
         assert!(!c.drifts.contains_key("angular_momentum"));
@@ -233,14 +317,24 @@ mod tests {
             totals([0.0; 3], [0.0; 3]),
             totals([0.0; 3], [7.0, 7.0, 0.002]),
         );
-        let c = measure(2, &domain([false; 3]), false, &t0, &t1, &state(false));
+        let c = measure(
+            geometry(2, &domain([false; 3]), false),
+            &t0,
+            &t1,
+            &state(false),
+        );
         let scale = (0.1f64 * 0.1 + 0.2 * 0.2).sqrt();
         assert!((c.drifts["angular_momentum"] - 0.002 / scale).abs() < 1e-15);
         assert!(c.left_out.contains_key("angular_momentum.x"));
         assert!(c.left_out.contains_key("angular_momentum.y"));
         assert!(!c.left_out.contains_key("angular_momentum.z"));
         // 3D, open: all three.
-        let c = measure(3, &domain([false; 3]), false, &t0, &t1, &state(false));
+        let c = measure(
+            geometry(3, &domain([false; 3]), false),
+            &t0,
+            &t1,
+            &state(false),
+        );
         assert!(c.left_out.is_empty(), "{:?}", c.left_out);
     }
 
@@ -251,9 +345,7 @@ mod tests {
             totals([0.99, 0.0, 0.0], [0.0; 3]),
         );
         let c = measure(
-            3,
-            &domain([false, true, true]),
-            false,
+            geometry(3, &domain([false, true, true]), false),
             &t0,
             &t1,
             &state(true),
@@ -267,9 +359,7 @@ mod tests {
     fn a_1d_run_has_no_rotation() {
         let t = totals([0.0; 3], [0.0; 3]);
         let c = measure(
-            1,
-            &domain([true, false, false]),
-            false,
+            geometry(1, &domain([true, false, false]), false),
             &t,
             &t,
             &state(false),

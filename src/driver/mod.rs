@@ -9,7 +9,10 @@ mod conservation;
 mod layout;
 pub mod progress;
 mod restart;
+mod start;
 mod writer;
+
+pub use start::{place_initial_conditions, IC_FILE};
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -51,6 +54,10 @@ pub struct Summary {
     /// it, as `angular_momentum.z`), each with the reason its geometry does not conserve it.
     #[serde(default)]
     pub not_conserved: BTreeMap<String, String>,
+    /// Where the particles came from (an upload, a job's snapshot, a file), with the
+    /// file's SHA-256; absent for a scene's own set-up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_conditions: Option<Box<crate::spec::InitialConditionsSpec>>,
 }
 
 /// What a run reports as it goes.
@@ -181,15 +188,64 @@ fn fs_error(path: &Path, source: std::io::Error) -> RunError {
     })
 }
 
-/// The time of snapshot `index`: every `snapshot_interval`, and the last at `t_end`.
-fn snapshot_time(config: &RunConfig, index: u32) -> f64 {
-    let t = index as f64 * config.snapshot_interval;
+/// The time of snapshot `index` of a run whose snapshot 0 is at the start: on the grid
+/// of whole multiples of `snapshot_interval` (a run starting at t0 continues it from
+/// `base`, the last point at or before t0), and the last at `t_end`.
+fn snapshot_time(config: &RunConfig, base: u32, index: u32) -> f64 {
+    let t = (u64::from(base) + u64::from(index)) as f64 * config.snapshot_interval;
     // A multiple that misses t_end by rounding alone is t_end.
     if t >= config.t_end * (1.0 - 1e-12) {
         config.t_end
     } else {
         t
     }
+}
+
+/// The grid point of the snapshot interval at or just before `t0` (within rounding), so
+/// that a run continued from a snapshot at a multiple of the interval keeps its grid.
+pub(crate) fn snapshot_base(config: &RunConfig, t0: f64) -> u32 {
+    let k = (t0 / config.snapshot_interval * (1.0 + 1e-12)).floor();
+    if k.is_finite() && k >= 0.0 {
+        k.min(f64::from(u32::MAX)) as u32
+    } else {
+        0
+    }
+}
+
+/// A snapshot's header and its particles as the engine's state (coordinates in the
+/// file's frame: add `header.origin` for the scene's).
+pub fn read_state(
+    path: &Path,
+    max_particles: u64,
+) -> Result<(snapshot::SnapshotHeader, engine::state::ParticleState), RunError> {
+    let snap = snapshot::read_snapshot_bounded(path, max_particles)?;
+    let n = snap.header.num_part as usize;
+    let state = layout::from_columns(&snap.columns, n)
+        .map_err(|m| RunError::Setup(format!("{}: {m}", path.display())))?;
+    Ok((snap.header, state))
+}
+
+/// The particles a fresh run of `config`'s scene starts from, as the engine gets them
+/// (in the snapshots' frame), and the origin of the scene's own coordinates there.
+pub fn scene_start(
+    config: &RunConfig,
+) -> Result<(engine::state::InitialConditions, [f64; 3]), RunError> {
+    let scene = scenes::find(&config.scene)
+        .ok_or_else(|| RunError::Setup(format!("unknown scene '{}'", config.scene)))?;
+    Ok(start::to_file_frame(scene.setup(config)))
+}
+
+/// The errors of `state` (a snapshot's, in the file's frame) against `config`'s scene's
+/// reference at time `t`.
+pub fn scene_errors(
+    config: &RunConfig,
+    t: f64,
+    state: engine::state::ParticleState,
+    origin: [f64; 3],
+) -> BTreeMap<String, f64> {
+    scenes::find(&config.scene).map_or_else(BTreeMap::new, |s| {
+        s.errors(config, t, &start::in_scene_frame(state, origin))
+    })
 }
 
 /// Runs `config` in `dir` (created if missing), without budgets.
@@ -225,14 +281,24 @@ pub fn run_bounded(
         Start::Resume => restart::load_last(config, dir)?,
         Start::Fresh => None,
     };
+    let resumed = match resumed {
+        None if config.initial_conditions.is_some() => {
+            start::verify(config, dir)?;
+            restart::continuation(config, &dir.join(IC_FILE))?
+        }
+        r => r,
+    };
     let mut run = match resumed {
         Some(r) => r,
         None => {
-            let ic = scene.setup(config);
+            let start::Fresh { ic, origin, t0 } = start::fresh(config, scene, dir)?;
             let domain = ic.domain;
-            let sim = engine::build(config, ic)?;
+            let sim = engine::build_at(config, ic, t0)?;
             let initial = sim.totals();
-            restart::Progress::fresh(sim, domain, initial)
+            let mut run = restart::Progress::fresh(sim, domain, initial);
+            run.origin = origin;
+            run.snapshot_base = snapshot_base(config, t0);
+            run
         }
     };
     for (_, path) in folder::list_complete_snapshots(dir)? {
@@ -284,7 +350,7 @@ fn advance(
         write_snapshot(config, scene, dir, run, writer, observer)?;
     }
     while run.sim.clock().t < config.t_end {
-        let t_target = snapshot_time(config, run.next_snapshot);
+        let t_target = snapshot_time(config, run.snapshot_base, run.next_snapshot);
         let t0 = run.sim.clock().t;
         run.sim.step(t_target)?;
         writer.poll(observer)?;
@@ -424,7 +490,8 @@ fn emit_diagnostics(
         e_kin: t.e_kin,
         e_int: t.e_int,
         e_mag: t.e_mag,
-        e_tot: t.e_kin + t.e_int + t.e_mag,
+        e_pot: config.external.map(|_| t.e_pot),
+        e_tot: t.energy(),
         momentum: t.momentum,
         angular_momentum: t.angular_momentum,
         divb_mean: divb.map(|d| d.mean),
@@ -461,7 +528,17 @@ fn summarise(
     let state = run.sim.state();
     let now: Totals = run.sim.totals();
     let borve = config.mhd.is_some_and(|m| m.borve);
-    let c = conservation::measure(config.dim, &run.domain, borve, &run.initial, &now, &state);
+    let c = conservation::measure(
+        conservation::Geometry {
+            dim: config.dim,
+            domain: &run.domain,
+            borve,
+            external: config.external.as_ref(),
+        },
+        &run.initial,
+        &now,
+        &state,
+    );
     Summary {
         scene: config.scene.clone(),
         dim: config.dim,
@@ -470,8 +547,13 @@ fn summarise(
         particle_steps: run.particle_steps,
         wall_s,
         t_end: clock.t,
-        errors: scene.errors(config, clock.t, &state),
+        errors: scene.errors(
+            config,
+            clock.t,
+            &start::in_scene_frame(state.clone(), run.origin),
+        ),
         conservation: c.drifts,
         not_conserved: c.left_out,
+        initial_conditions: config.initial_conditions.clone().map(Box::new),
     }
 }

@@ -23,6 +23,10 @@ pub struct Progress {
     pub particle_steps: u64,
     /// Wall time spent so far, over every session of the run.
     pub wall_s: f64,
+    /// Where the scene's own coordinates start in the engine's (the snapshots' `Origin`).
+    pub origin: [f64; 3],
+    /// The snapshot grid's index of snapshot 0 (`driver::snapshot_time`).
+    pub snapshot_base: u32,
 }
 
 impl Progress {
@@ -34,6 +38,8 @@ impl Progress {
             next_snapshot: 0,
             particle_steps: 0,
             wall_s: 0.0,
+            origin: [0.0; 3],
+            snapshot_base: 0,
         }
     }
 }
@@ -50,6 +56,8 @@ fn restart_scalars(run: &Progress) -> BTreeMap<String, f64> {
         ("initial_e_kin".to_string(), run.initial.e_kin),
         ("initial_e_int".to_string(), run.initial.e_int),
         ("initial_e_mag".to_string(), run.initial.e_mag),
+        ("initial_e_pot".to_string(), run.initial.e_pot),
+        ("snapshot_base".to_string(), run.snapshot_base as f64),
     ]);
     for (k, axis) in AXES.iter().enumerate() {
         r.insert(format!("initial_momentum_{axis}"), run.initial.momentum[k]);
@@ -77,6 +85,7 @@ pub fn to_snapshot(config: &RunConfig, scene: &dyn Scene, run: &Progress) -> Sna
             dimension: config.dim as i32,
             num_part: state.len() as u64,
             box_size: run.domain.size(),
+            origin: run.origin,
             scene: scene.name().to_string(),
             step: clock.step,
             specification: serde_json::to_string(config).unwrap_or_default(),
@@ -103,8 +112,7 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
     };
     // No more particles than the run has: a damaged or foreign file cannot make the
     // reader allocate beyond the run's own size.
-    let expected = crate::scenes::find(&config.scene).map_or(0, |s| s.particle_count(config));
-    let snap = snapshot::read_snapshot_bounded(&path, expected)?;
+    let snap = snapshot::read_snapshot_bounded(&path, particle_count(config))?;
     let stored: Option<RunConfig> = serde_json::from_str(&snap.header.specification).ok();
     if stored.as_ref() != Some(config) {
         return Err(RunError::Setup(format!(
@@ -112,6 +120,48 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
             path.display()
         )));
     }
+    let mut run = from_snapshot(config, &path, snap)?;
+    run.next_snapshot = index + 1;
+    jsonl::retain_rows_up_to_step(&dir.join(DIAGNOSTICS_FILE), run.sim.clock().step)?;
+    Ok(Some(run))
+}
+
+fn particle_count(config: &RunConfig) -> u64 {
+    crate::scenes::find(&config.scene).map_or(0, |s| s.particle_count(config))
+}
+
+/// A run continued from another job's snapshot at `path` (the run's initial conditions)
+/// with the whole state it holds, where the run that wrote it differs from `config` only
+/// in what does not change a step: `t_end`, `snapshot_interval`, where its own particles
+/// came from. Then the steps are the ones the first run would have taken, bit for bit.
+/// `None` where it differs in more (or the file is no full spmhd snapshot): the run
+/// starts afresh from the file's particles.
+pub fn continuation(config: &RunConfig, path: &Path) -> Result<Option<Progress>, RunError> {
+    let Ok(snap) = snapshot::read_snapshot_bounded(path, particle_count(config)) else {
+        return Ok(None);
+    };
+    let Ok(mut stored) = serde_json::from_str::<RunConfig>(&snap.header.specification) else {
+        return Ok(None);
+    };
+    stored.t_end = config.t_end;
+    stored.snapshot_interval = config.snapshot_interval;
+    stored
+        .initial_conditions
+        .clone_from(&config.initial_conditions);
+    if stored != *config {
+        return Ok(None);
+    }
+    let mut run = from_snapshot(config, path, snap)?;
+    // A new job: its own snapshot 0 (this state), its own budget.
+    run.next_snapshot = 0;
+    run.snapshot_base = crate::driver::snapshot_base(config, run.sim.clock().t);
+    run.particle_steps = 0;
+    run.wall_s = 0.0;
+    Ok(Some(run))
+}
+
+/// The run a snapshot holds, restored whole.
+fn from_snapshot(config: &RunConfig, path: &Path, snap: Snapshot) -> Result<Progress, RunError> {
     let r = &snap.header.restart;
     let n = snap.header.num_part as usize;
     let particles = layout::from_columns(&snap.columns, n)
@@ -139,6 +189,8 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
         e_int: scalar(r, "initial_e_int")?,
         // Absent from snapshots written before MHD existed: those runs had none.
         e_mag: r.get("initial_e_mag").copied().unwrap_or(0.0),
+        // Absent from snapshots written before external fields existed.
+        e_pot: r.get("initial_e_pot").copied().unwrap_or(0.0),
         momentum: vec3("initial_momentum")?,
         angular_momentum: vec3("initial_angular_momentum")?,
     };
@@ -148,13 +200,15 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
         particles,
     };
     let sim = engine::restore(config, ic, clock)?;
-    jsonl::retain_rows_up_to_step(&dir.join(DIAGNOSTICS_FILE), clock.step)?;
-    Ok(Some(Progress {
+    Ok(Progress {
         sim,
         domain,
         initial,
-        next_snapshot: index + 1,
+        next_snapshot: 0,
         particle_steps: scalar(r, "particle_steps")? as u64,
         wall_s: scalar(r, "wall_s")?,
-    }))
+        origin: snap.header.origin,
+        // Absent from snapshots of runs that all started at t = 0.
+        snapshot_base: r.get("snapshot_base").map_or(0, |&b| b as u32),
+    })
 }

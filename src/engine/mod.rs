@@ -14,6 +14,7 @@
 pub mod block;
 pub mod density;
 pub mod eos;
+pub mod external;
 pub mod forces;
 pub mod kernel;
 pub mod magnetic;
@@ -88,6 +89,14 @@ pub fn params(config: &RunConfig) -> Params {
         conductivity: config.conductivity.is_some(),
         block: config.timestepping == Timestepping::Block,
         sort_every: order::REORDER_EVERY,
+        external: config.external.map(|e| external::Field {
+            uniform: e.uniform.unwrap_or([0.0; 3]),
+            point_mass: e.point_mass.map(|p| external::PointMass {
+                position: p.position,
+                gm: p.gm,
+                softening: p.softening,
+            }),
+        }),
     }
 }
 
@@ -96,7 +105,16 @@ pub fn build(
     config: &RunConfig,
     ic: InitialConditions,
 ) -> Result<Box<dyn Simulation>, EngineError> {
-    dispatch(config, ic, None)
+    build_at(config, ic, 0.0)
+}
+
+/// [`build`] with the clock starting at `t0` (initial conditions taken at that time).
+pub fn build_at(
+    config: &RunConfig,
+    ic: InitialConditions,
+    t0: f64,
+) -> Result<Box<dyn Simulation>, EngineError> {
+    dispatch(config, ic, Start::At(t0))
 }
 
 /// Continues a run from a full state written by an earlier one.
@@ -105,18 +123,25 @@ pub fn restore(
     ic: InitialConditions,
     clock: Clock,
 ) -> Result<Box<dyn Simulation>, EngineError> {
-    dispatch(config, ic, Some(clock))
+    dispatch(config, ic, Start::Restore(clock))
+}
+
+/// A fresh start at a time, or a restore with the whole clock.
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    At(f64),
+    Restore(Clock),
 }
 
 fn make<const D: usize, K: kernel::Kernel, const MHD: bool>(
     params: Params,
     eos: Eos,
     ic: InitialConditions,
-    clock: Option<Clock>,
+    start: Start,
 ) -> Result<Box<dyn Simulation>, EngineError> {
-    Ok(match clock {
-        None => Box::new(Engine::<D, K, MHD>::new(params, eos, ic)?),
-        Some(c) => Box::new(Engine::<D, K, MHD>::restore(params, eos, ic, c)?),
+    Ok(match start {
+        Start::At(t0) => Box::new(Engine::<D, K, MHD>::new(params, eos, ic, t0)?),
+        Start::Restore(c) => Box::new(Engine::<D, K, MHD>::restore(params, eos, ic, c)?),
     })
 }
 
@@ -125,9 +150,9 @@ fn make_mhd<const D: usize, K: kernel::Kernel>(
     params: Params,
     eos: Eos,
     ic: InitialConditions,
-    clock: Option<Clock>,
+    start: Start,
 ) -> Result<Box<dyn Simulation>, EngineError> {
-    make::<D, K, true>(params, eos, ic, clock)
+    make::<D, K, true>(params, eos, ic, start)
 }
 
 #[cfg(not(feature = "mhd"))]
@@ -135,10 +160,13 @@ fn make_mhd<const D: usize, K: kernel::Kernel>(
     _params: Params,
     _eos: Eos,
     _ic: InitialConditions,
-    clock: Option<Clock>,
+    start: Start,
 ) -> Result<Box<dyn Simulation>, EngineError> {
     Err(EngineError {
-        step: clock.map_or(0, |c| c.step),
+        step: match start {
+            Start::At(_) => 0,
+            Start::Restore(c) => c.step,
+        },
         particle: None,
         message: "this build of spmhd has no MHD (cargo feature `mhd`)".into(),
     })
@@ -147,7 +175,7 @@ fn make_mhd<const D: usize, K: kernel::Kernel>(
 fn dispatch(
     config: &RunConfig,
     ic: InitialConditions,
-    clock: Option<Clock>,
+    start: Start,
 ) -> Result<Box<dyn Simulation>, EngineError> {
     let p = params(config);
     let eos = match config.eos {
@@ -157,9 +185,9 @@ fn dispatch(
     macro_rules! with_kernel {
         ($d:literal, $k:ty) => {
             if config.mhd.is_some() {
-                make_mhd::<$d, $k>(p, eos, ic, clock)
+                make_mhd::<$d, $k>(p, eos, ic, start)
             } else {
-                make::<$d, $k, false>(p, eos, ic, clock)
+                make::<$d, $k, false>(p, eos, ic, start)
             }
         };
     }

@@ -43,6 +43,7 @@ use rayon::prelude::*;
 use super::block::Blocks;
 use super::density::{self, DensityState, HSolve, KernelScale};
 use super::eos::Eos;
+use super::external::Field;
 use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
 use super::kernel::Kernel;
@@ -78,6 +79,8 @@ pub struct Params {
     /// Steps between sorts of the particles in memory (`order`); 0 never sorts (the
     /// tests' reference).
     pub sort_every: u64,
+    /// The external field, if the run has one (`external`).
+    pub external: Option<Field>,
 }
 
 /// A running simulation, whatever its dimension and physics.
@@ -165,14 +168,19 @@ pub struct Engine<const D: usize, K: Kernel, const MHD: bool> {
 }
 
 impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
-    /// Sets up from initial conditions and evaluates density and forces at t = 0.
-    pub fn new(params: Params, eos: Eos, ic: InitialConditions) -> Result<Self, EngineError> {
+    /// Sets up from initial conditions at time `t0` and evaluates density and forces.
+    pub fn new(
+        params: Params,
+        eos: Eos,
+        ic: InitialConditions,
+        t0: f64,
+    ) -> Result<Self, EngineError> {
         let mut e = Self::from_state(
             params,
             eos,
             &ic,
             Clock {
-                t: 0.0,
+                t: t0,
                 step: 0,
                 dt_next: 0.0,
             },
@@ -236,11 +244,16 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             e.dens[i].h = p.h[i];
             e.dens[i].div_v = p.div_v[i];
         }
+        // Global steps recompute Omega before using it; kept, the state reads as saved.
+        if p.omega.len() == n {
+            for i in 0..n {
+                e.dens[i].omega = p.omega[i];
+            }
+        }
         if params.block {
             // Inactive particles are predicted from these until next updated (block
             // runs are hydro only, so the acceleration is all the force pass's).
             for i in 0..n {
-                e.dens[i].omega = p.omega[i];
                 e.fout[i].a = e.acc[i];
             }
             e.blocks = Some(Blocks::new(p.dt.clone()));
@@ -421,10 +434,28 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                 .zip(&self.fout)
                 .for_each(|(a, f)| *a = f.a);
         }
+        if let Some(field) = self.params.external {
+            self.add_external(&field);
+        }
         if !block {
             self.keep_non_adiabatic_rate();
         }
         Ok(())
+    }
+
+    /// Adds the external field's acceleration to every active particle not held fixed.
+    fn add_external(&mut self, field: &Field) {
+        let (x, fixed, active) = (&self.x, &self.fixed, &self.active);
+        self.acc
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(i, _)| active[*i] && !fixed[*i])
+            .for_each(|(i, a)| {
+                let g = field.acceleration(&pad(&x[i]));
+                for k in 0..D {
+                    a[k] += g[k];
+                }
+            });
     }
 
     /// The force pass over the active particles, with conductivity compiled in (`COND`)
@@ -996,6 +1027,11 @@ impl<const D: usize, K: Kernel, const MHD: bool> Simulation for Engine<D, K, MHD
             t.e_int += m * self.u[i];
             if MHD {
                 t.e_mag += 0.5 * m * vec::norm2(&self.mag.b[i]) / self.dens[i].rho;
+            }
+            if let Some(field) = &self.params.external {
+                if !self.fixed[i] {
+                    t.e_pot += m * field.potential(&x);
+                }
             }
             let l = vec::cross3(&x, &v);
             for k in 0..3 {

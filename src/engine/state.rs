@@ -100,6 +100,13 @@ impl ParticleState {
     }
 }
 
+impl Totals {
+    /// The total energy, e_pot included.
+    pub fn energy(&self) -> f64 {
+        self.e_kin + self.e_int + self.e_mag + self.e_pot
+    }
+}
+
 impl ParticleState {
     pub fn len(&self) -> usize {
         self.x.len()
@@ -168,6 +175,9 @@ pub struct Totals {
     pub e_int: f64,
     /// Magnetic energy sum_a m_a B_a^2 / (2 rho_a); zero for hydro.
     pub e_mag: f64,
+    /// Potential energy in the external field, sum_a m_a Phi(x_a) over the particles
+    /// not held fixed; zero without one.
+    pub e_pot: f64,
     pub momentum: [f64; 3],
     pub angular_momentum: [f64; 3],
 }

@@ -65,6 +65,7 @@ fn engine(ic: InitialConditions, switch: &str) -> Engine<3, M4, false> {
         params(&config(switch)),
         Adiabatic { gamma: 5.0 / 3.0 }.into(),
         ic,
+        0.0,
     )
     .unwrap()
 }
@@ -313,7 +314,7 @@ pub(super) fn sorting_changes_only_round_off<const MHD: bool>(
     let mut run = |sort_every| {
         p.sort_every = sort_every;
         let eos = Adiabatic { gamma: 5.0 / 3.0 }.into();
-        let mut e = Engine::<3, M4, MHD>::new(p, eos, shuffled.clone()).unwrap();
+        let mut e = Engine::<3, M4, MHD>::new(p, eos, shuffled.clone(), 0.0).unwrap();
         for _ in 0..steps {
             e.step(t_target).unwrap();
         }

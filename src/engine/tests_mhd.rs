@@ -33,7 +33,7 @@ fn ideal() -> Params {
 }
 
 fn engine(p: Params, ic: InitialConditions) -> Mhd3 {
-    Engine::new(p, Adiabatic { gamma: GAMMA }.into(), ic).expect("engine")
+    Engine::new(p, Adiabatic { gamma: GAMMA }.into(), ic, 0.0).expect("engine")
 }
 
 /// Sets B (and zero psi) on initial conditions.

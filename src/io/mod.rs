@@ -8,6 +8,7 @@
 
 mod atomic;
 pub mod folder;
+pub mod initial;
 pub mod jsonl;
 pub mod snapshot;
 

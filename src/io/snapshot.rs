@@ -30,6 +30,9 @@ pub struct SnapshotHeader {
     pub dimension: i32,
     pub num_part: u64,
     pub box_size: [f64; 3],
+    /// Where the scene's coordinates start: scene = file + origin (`Origin`; zero when
+    /// a file has none).
+    pub origin: [f64; 3],
     pub scene: String,
     pub step: u64,
     /// The resolved run specification, as JSON (`/Parameters` attribute `Specification`).
@@ -275,6 +278,7 @@ fn add_header(fb: &mut FileBuilder, h: &SnapshotHeader) {
         );
         g.set_attr("NumFilesPerSnapshot", AttrValue::I32Array(vec![1]));
         g.set_attr("BoxSize", AttrValue::F64Array(h.box_size.to_vec()));
+        g.set_attr("Origin", AttrValue::F64Array(h.origin.to_vec()));
         g.set_attr("Scene", AttrValue::String(h.scene.clone()));
         g.set_attr("Step", AttrValue::U64Array(vec![h.step]));
         g.set_attr("MassTable", AttrValue::F64Array(vec![0.0; PARTICLE_TYPES]));
@@ -389,6 +393,13 @@ fn read_header(path: &Path, file: &hdf5_pure::File) -> Result<SnapshotHeader, Io
         dimension: header.i32("Dimension")?,
         num_part: header.gas_count("NumPart_Total")?,
         box_size,
+        origin: match header.map.contains_key("Origin") {
+            true => header
+                .f64s("Origin")?
+                .try_into()
+                .map_err(|_| header.bad("Origin", "not 3 values"))?,
+            false => [0.0; 3],
+        },
         scene: header.string("Scene")?,
         step: header.u64("Step")?,
         specification: parameters.string("Specification")?,
@@ -606,6 +617,7 @@ mod tests {
             dimension: 3,
             num_part,
             box_size: [1.0, 0.5, 0.25],
+            origin: [-0.5, 0.0, 0.25],
             scene: "sod".into(),
             step: 42,
             specification: r#"{"scene":"sod","dim":3}"#.into(),

@@ -60,6 +60,7 @@ pub trait Scene: Sync {
 
 pub mod alfven_wave;
 pub mod brio_wu;
+pub mod custom;
 pub mod field_loop;
 pub mod gresho;
 pub mod kelvin_helmholtz;
@@ -116,7 +117,12 @@ pub fn all() -> &'static [&'static dyn Scene] {
     SCENES
 }
 
+/// A scene of the catalogue, or `custom` (not in the catalogue: it has no set-up of its
+/// own).
 pub fn find(name: &str) -> Option<&'static dyn Scene> {
+    if name == custom::Custom.name() {
+        return Some(&custom::Custom);
+    }
     SCENES.iter().copied().find(|s| s.name() == name)
 }
 

@@ -115,10 +115,13 @@ impl Store {
         .bind(owner)
         .fetch_one(&self.pool)
         .await?;
+        // Snapshots of its jobs and its uploads: both are its files on the server's disk.
         let (bytes,): (i64,) = sqlx::query_as(
-            "SELECT COALESCE(SUM(s.bytes), 0) FROM snapshots s JOIN jobs j ON j.id = s.job_id \
-             WHERE j.owner IS ?",
+            "SELECT (SELECT COALESCE(SUM(s.bytes), 0) FROM snapshots s \
+                     JOIN jobs j ON j.id = s.job_id WHERE j.owner IS ?) \
+                  + (SELECT COALESCE(SUM(bytes), 0) FROM uploads WHERE owner IS ?)",
         )
+        .bind(owner)
         .bind(owner)
         .fetch_one(&self.pool)
         .await?;

@@ -11,6 +11,7 @@
 mod jobs;
 pub mod models;
 mod tokens;
+mod uploads;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -25,6 +26,7 @@ pub use models::{
     Lease, ListQuery, Orphans, Recovered, Snapshot, Usage,
 };
 pub use tokens::{Token, TokenRecord};
+pub use uploads::{Upload, UploadDeleted};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {

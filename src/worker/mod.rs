@@ -70,6 +70,9 @@ pub struct WorkerConfig {
     pub threads: usize,
     /// Where job folders go: `<jobs_dir>/<id>/`.
     pub jobs_dir: PathBuf,
+    /// Where uploaded initial conditions are: `<uploads_dir>/<id>.h5` (by default the
+    /// folder `uploads` beside `jobs_dir`).
+    pub uploads_dir: PathBuf,
     /// How long a claim lasts unless renewed (renewed with progress, several times a lease).
     pub lease: Duration,
     /// What each job may spend.
@@ -83,12 +86,20 @@ impl WorkerConfig {
         WorkerConfig {
             workers: workers.max(1),
             threads: threads.max(1),
+            uploads_dir: jobs_dir
+                .parent()
+                .map_or_else(|| PathBuf::from("uploads"), |p| p.join("uploads")),
             jobs_dir,
             lease: Duration::from_secs(30),
             budget: Budget::UNLIMITED,
             max_running_per_owner: u32::MAX,
         }
     }
+}
+
+/// The file of upload `id` in `uploads_dir`.
+pub fn upload_path(uploads_dir: &Path, id: &str) -> PathBuf {
+    uploads_dir.join(format!("{id}.h5"))
 }
 
 /// How often a worker looks for running jobs whose lease expired (their host is gone).
@@ -187,6 +198,15 @@ impl WorkerHandle {
     /// The folder of job `id`.
     pub fn job_dir(&self, id: &str) -> PathBuf {
         self.inner.config.jobs_dir.join(id)
+    }
+
+    /// The file of upload `id`.
+    pub fn upload_path(&self, id: &str) -> PathBuf {
+        upload_path(&self.inner.config.uploads_dir, id)
+    }
+
+    pub fn uploads_dir(&self) -> &Path {
+        &self.inner.config.uploads_dir
     }
 
     /// Queues `config` for the token `owner` and wakes a worker.

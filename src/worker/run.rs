@@ -11,6 +11,7 @@ use tokio::sync::mpsc;
 use tracing::Instrument;
 
 use crate::driver::{DiagnosticsRow, Event, Flow, Observer, Outcome, Progress, RunError, Start};
+use crate::spec::IcSource;
 use crate::store::{Ending, Job, JobError, JobStatus, Lease, Snapshot, Store};
 
 use super::{Inner, JobEvent, StatusEvent, RUN, STOP_CANCEL, STOP_LOST, STOP_SHUTDOWN};
@@ -59,7 +60,7 @@ async fn run_job_inner(inner: &Arc<Inner>, pool: &Arc<rayon::ThreadPool>, job: J
     publish_status(inner, &id, JobStatus::Running, None);
 
     let dir = inner.config.jobs_dir.join(&id);
-    let start = match prepare(&inner.store, &job, &dir).await {
+    let start = match prepare(inner, &job, &dir).await {
         Ok(start) => start,
         Err(message) => {
             let error = JobError {
@@ -217,10 +218,12 @@ fn job_error(e: RunError) -> JobError {
 /// Makes the job's folder ready and says where the run starts. A job claimed before
 /// (its server died or stopped) resumes: the folder and the store are first made to
 /// agree, so that the driver restarts from the last snapshot the store lists.
-async fn prepare(store: &Store, job: &Job, dir: &Path) -> Result<Start, String> {
+async fn prepare(inner: &Inner, job: &Job, dir: &Path) -> Result<Start, String> {
+    let store = &inner.store;
     tokio::fs::create_dir_all(dir)
         .await
         .map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    place_initial_conditions(inner, job, dir).await?;
     if job.attempts <= 1 {
         return Ok(Start::Fresh);
     }
@@ -228,6 +231,38 @@ async fn prepare(store: &Store, job: &Job, dir: &Path) -> Result<Start, String> 
         .await
         .map_err(|e| format!("reconciling {} with the store: {e}", dir.display()))?;
     Ok(Start::Resume)
+}
+
+/// Links the file a job's `initial_conditions` name into its folder, once: from then on
+/// the job has its own link, whatever becomes of the upload or the job it came from.
+async fn place_initial_conditions(inner: &Inner, job: &Job, dir: &Path) -> Result<(), String> {
+    let Some(ics) = &job.spec.initial_conditions else {
+        return Ok(());
+    };
+    if tokio::fs::try_exists(dir.join(crate::driver::IC_FILE))
+        .await
+        .unwrap_or(false)
+    {
+        return Ok(());
+    }
+    let source = match ics.source().map_err(|e| e.to_string())? {
+        IcSource::Upload(id) => super::upload_path(&inner.config.uploads_dir, id),
+        IcSource::Job { job, snapshot } => {
+            let snap = inner
+                .store
+                .get_snapshot(job, snapshot)
+                .await
+                .map_err(|e| e.to_string())?
+                .ok_or_else(|| format!("job {job} has no snapshot {snapshot} any more"))?;
+            inner.config.jobs_dir.join(job).join(snap.path)
+        }
+        IcSource::File(f) => return Err(format!("a service job cannot read the file {f}")),
+    };
+    let dir = dir.to_path_buf();
+    tokio::task::spawn_blocking(move || crate::driver::place_initial_conditions(&source, &dir))
+        .await
+        .map_err(|e| e.to_string())?
+        .map_err(|e| format!("initial conditions: {e}"))
 }
 
 /// Drops listed snapshots whose file is missing or of the wrong size, removes complete

@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenes;
 
+mod start;
+pub use start::{
+    BoundariesSpec, External, FoundIc, IcSource, InitialConditionsSpec, PointMass, CUSTOM,
+};
+
 /// Kernels of the contract; support radii follow Phantom's convention (see `engine::kernel`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -100,6 +105,15 @@ pub struct RunSpec {
     pub snapshot_interval: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub params: Option<BTreeMap<String, f64>>,
+    /// Particles from an upload, another job's snapshot or a file (`start`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_conditions: Option<InitialConditionsSpec>,
+    /// Per axis, periodic or open: scene `custom` only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundaries: Option<BoundariesSpec>,
+    /// External forces: scene `custom` only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub external: Option<External>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -219,6 +233,15 @@ pub struct RunConfig {
     pub h_tolerance: f64,
     pub snapshot_interval: f64,
     pub params: BTreeMap<String, f64>,
+    /// Where the particles came from, with the file's SHA-256 and count; absent for a
+    /// scene's own set-up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_conditions: Option<InitialConditionsSpec>,
+    /// Every axis's boundary, for runs from initial conditions of scene `custom`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boundaries: Option<BoundariesSpec>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub external: Option<External>,
 }
 
 /// Limits a deployment sets on what a run may ask for.
@@ -306,8 +329,19 @@ impl RunSpec {
         RunSpec::from_value(value)
     }
 
-    /// Fills in the scene's defaults and validates every value.
+    /// Fills in the scene's defaults and validates every value: a run of a scene's own
+    /// set-up (`initial_conditions` refused: see [`RunSpec::resolve_from`]).
     pub fn resolve(&self, limits: &Limits) -> Result<RunConfig, SpecError> {
+        self.resolve_from(limits, None)
+    }
+
+    /// [`RunSpec::resolve`] of a run whose `initial_conditions` the caller has found and
+    /// checked (`found`): its dimension and particle count are the file's.
+    pub fn resolve_from(
+        &self,
+        limits: &Limits,
+        found: Option<&FoundIc>,
+    ) -> Result<RunConfig, SpecError> {
         let scene = scenes::find(&self.scene).ok_or_else(|| {
             SpecError::new(
                 "unknown_scene",
@@ -319,8 +353,17 @@ impl RunSpec {
                 ),
             )
         })?;
+        let start = start::resolve_start(self, scene, found)?;
         let dims = scene.dims();
-        let dim = self.dim.unwrap_or(dims[0]);
+        let dim = start.dim.or(self.dim).unwrap_or(dims[0]);
+        if let (Some(file), Some(asked)) = (start.dim, self.dim) {
+            if file != asked {
+                return Err(SpecError::invalid(
+                    "dim",
+                    format!("the initial conditions are {file}D"),
+                ));
+            }
+        }
         if !dims.contains(&dim) {
             return Err(SpecError::new(
                 "unsupported",
@@ -340,6 +383,12 @@ impl RunSpec {
         check_lattice_size(resolution, dim, limits)?;
         let t_end = self.t_end.unwrap_or(d.t_end);
         positive("t_end", t_end)?;
+        if let Some(t0) = start.time.filter(|&t0| t_end <= t0) {
+            return Err(SpecError::invalid(
+                "t_end",
+                format!("the initial conditions are at t = {t0}; t_end must be later"),
+            ));
+        }
         let (scene_kernel, scene_hfact) = scene.kernel(dim);
         let kernel = self.kernel.unwrap_or(scene_kernel);
         let hfact = self.hfact.unwrap_or(if kernel == scene_kernel {
@@ -378,6 +427,14 @@ impl RunSpec {
                 ))
             }
             (false, None) => None,
+            (true, None) if start.mhd == Some(false) => None,
+            (true, Some(_)) if start.mhd == Some(false) => {
+                return Err(SpecError::new(
+                    "unsupported",
+                    "mhd",
+                    "the initial conditions have no MagneticFluxDensities",
+                ))
+            }
             (true, m) => Some(resolve_mhd(m.as_ref())?),
         };
         let courant = self.courant.unwrap_or(0.3);
@@ -449,9 +506,16 @@ impl RunSpec {
             h_tolerance,
             snapshot_interval,
             params,
+            external: start::resolve_external(self.external.as_ref(), dim, start.periodic(dim))?,
+            initial_conditions: start.source,
+            boundaries: start.boundaries.map(BoundariesSpec::from_axes),
         };
         scene.validate(&config)?;
-        let n = scene.particle_count(&config);
+        let n = config
+            .initial_conditions
+            .as_ref()
+            .and_then(|i| i.particles)
+            .unwrap_or_else(|| scene.particle_count(&config));
         if n > limits.max_particles {
             return Err(SpecError::new(
                 "too_many_particles",

@@ -1,0 +1,153 @@
+//! Where a fresh run's particles come from: its scene's set-up, moved into the frame of
+//! the snapshots, or an initial-conditions file placed in the run's folder.
+//!
+//! Snapshots follow SWIFT: along periodic axes the coordinates lie in [0, BoxSize), and
+//! `/Header` `Origin` says where the scene's own coordinates start (scene = file +
+//! origin). The engine runs in the file's frame, so that a snapshot is the run's state
+//! bit for bit and any snapshot is valid initial conditions; the scene's errors are
+//! measured back in its own frame.
+
+use std::path::Path;
+
+use super::RunError;
+use crate::engine::state::{InitialConditions, ParticleState};
+use crate::ic::{self, Boundary};
+use crate::io::snapshot;
+use crate::scenes::Scene;
+use crate::spec::RunConfig;
+
+/// The initial conditions of a run from a file, in its folder: the command line and the
+/// workers link (or copy) the file there before the run starts.
+pub const IC_FILE: &str = "initial_conditions.h5";
+
+/// A fresh run's particles, the origin of its scene's frame and its start time.
+pub struct Fresh {
+    pub ic: InitialConditions,
+    pub origin: [f64; 3],
+    pub t0: f64,
+}
+
+/// Refuses a run whose initial-conditions file is not the one it was submitted with.
+pub fn verify(config: &RunConfig, dir: &Path) -> Result<(), RunError> {
+    let Some(source) = &config.initial_conditions else {
+        return Ok(());
+    };
+    let path = dir.join(IC_FILE);
+    let written = snapshot::sha256_file(&path)?;
+    if source.sha256.as_ref() != Some(&written.sha256) {
+        return Err(RunError::Setup(format!(
+            "{} is not the file the run was submitted with (SHA-256 {}, expected {})",
+            path.display(),
+            written.sha256,
+            source.sha256.as_deref().unwrap_or("unknown")
+        )));
+    }
+    Ok(())
+}
+
+pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh, RunError> {
+    let Some(source) = &config.initial_conditions else {
+        let (ic, origin) = to_file_frame(scene.setup(config));
+        return Ok(Fresh {
+            ic,
+            origin,
+            t0: 0.0,
+        });
+    };
+    let path = dir.join(IC_FILE);
+    let boundaries = config
+        .boundaries
+        .map_or_else(|| own_boundaries(&path, config), |b| Ok(b.axes()))?;
+    let how = ic::Load {
+        dim: config.dim,
+        hfact: config.hfact,
+        boundaries,
+        mhd: config.mhd.is_some(),
+    };
+    let max = source.particles.unwrap_or(0);
+    let (ic, origin, t0) = ic::load(&path, max, how)
+        .map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))?;
+    Ok(Fresh { ic, origin, t0 })
+}
+
+/// The boundaries of a scene's run continued from one of its snapshots: the ones its
+/// `/Restart` records.
+fn own_boundaries(path: &Path, config: &RunConfig) -> Result<[Boundary; 3], RunError> {
+    let max = config
+        .initial_conditions
+        .as_ref()
+        .and_then(|i| i.particles)
+        .unwrap_or(0);
+    let s =
+        ic::inspect(path, max).map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))?;
+    let periodic = s
+        .periodic
+        .ok_or_else(|| RunError::Setup(format!("{}: not an spmhd snapshot", path.display())))?;
+    Ok(periodic.map(|p| {
+        if p {
+            Boundary::Periodic
+        } else {
+            Boundary::Open
+        }
+    }))
+}
+
+/// A scene's set-up moved by -lo along its periodic axes (into [0, size)), and the
+/// origin that moves it back. Open axes keep their coordinates.
+pub(super) fn to_file_frame(mut ic: InitialConditions) -> (InitialConditions, [f64; 3]) {
+    let d = ic.domain;
+    let origin: [f64; 3] = std::array::from_fn(|k| if d.periodic[k] { d.lo[k] } else { 0.0 });
+    if origin == [0.0; 3] {
+        return (ic, origin);
+    }
+    let size = d.size();
+    for x in &mut ic.particles.x {
+        for k in 0..3 {
+            if origin[k] != 0.0 {
+                x[k] -= origin[k];
+                // x just below hi can round up to the period itself.
+                if x[k] >= size[k] {
+                    x[k] -= size[k];
+                }
+            }
+        }
+    }
+    for k in 0..3 {
+        ic.domain.lo[k] -= origin[k];
+        ic.domain.hi[k] -= origin[k];
+    }
+    (ic, origin)
+}
+
+/// `state` in its scene's own coordinates, for the scene's errors.
+pub fn in_scene_frame(mut state: ParticleState, origin: [f64; 3]) -> ParticleState {
+    if origin != [0.0; 3] {
+        for x in &mut state.x {
+            for k in 0..3 {
+                x[k] += origin[k];
+            }
+        }
+    }
+    state
+}
+
+/// Puts `source` into `dir` as the run's [`IC_FILE`]: a hard link where the file system
+/// allows one (no copy of a large file), else a copy written under a temporary name.
+pub fn place_initial_conditions(source: &Path, dir: &Path) -> Result<(), RunError> {
+    let target = dir.join(IC_FILE);
+    let fs_error = |path: &Path| {
+        let path = path.display().to_string();
+        move |source| RunError::Io(snapshot::IoError::Fs { path, source })
+    };
+    std::fs::create_dir_all(dir).map_err(fs_error(dir))?;
+    if target.exists() {
+        std::fs::remove_file(&target).map_err(fs_error(&target))?;
+    }
+    if std::fs::hard_link(source, &target).is_ok() {
+        return Ok(());
+    }
+    let partial = dir.join(format!(".{IC_FILE}.partial"));
+    std::fs::copy(source, &partial).map_err(fs_error(source))?;
+    std::fs::rename(&partial, &target).map_err(fs_error(&target))?;
+    Ok(())
+}

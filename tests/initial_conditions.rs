@@ -1,0 +1,411 @@
+//! Runs from initial conditions (scene `custom`, and a scene continued from its own
+//! snapshot): round trips against the scenes' own runs, a branch against one run to the
+//! same end, and the external fields against their exact motions.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::{json, Value};
+
+use spmhd::driver::{self, Outcome, Start, Summary};
+use spmhd::io::snapshot::{self, Column, ColumnData, Snapshot, SnapshotHeader};
+use spmhd::spec::{FoundIc, Limits, RunConfig, RunSpec};
+
+fn python() -> String {
+    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+/// Whether h5py can be used; under CI it must be.
+fn h5py_available() -> bool {
+    let ok = Command::new(python())
+        .args(["-c", "import h5py, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok || std::env::var_os("CI").is_none(),
+        "CI must have h5py for {}",
+        python()
+    );
+    if !ok {
+        eprintln!(
+            "note: skipping the h5py round trip: {} has no h5py",
+            python()
+        );
+    }
+    ok
+}
+
+fn resolve(spec: Value) -> RunConfig {
+    RunSpec::from_value(spec)
+        .and_then(|s| s.resolve(&Limits::default()))
+        .expect("spec")
+}
+
+/// `spec` resolved against the file at `ic`, as `spmhd run --ic` does.
+fn resolve_with_file(mut spec: Value, ic: &Path) -> Result<RunConfig, spmhd::spec::SpecError> {
+    spec["initial_conditions"] = json!({"file": ic.display().to_string()});
+    let summary = spmhd::ic::inspect(ic, Limits::default().max_particles).expect("valid ICs");
+    let sha256 = snapshot::sha256_file(ic).expect("hash").sha256;
+    let found = FoundIc { summary, sha256 };
+    RunSpec::from_value(spec)?.resolve_from(&Limits::default(), Some(&found))
+}
+
+fn run(config: &RunConfig, dir: &Path, ic: Option<&Path>) -> Summary {
+    if let Some(ic) = ic {
+        driver::place_initial_conditions(ic, dir).expect("place");
+    }
+    match driver::run(config, dir, Start::Fresh, &mut ()).expect("run") {
+        Outcome::Finished(s) => s,
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The scene's settings as a `custom` specification (no scene parameters, no resolution).
+fn as_custom(config: &RunConfig) -> Value {
+    let mut v = serde_json::to_value(config).expect("json");
+    let o = v.as_object_mut().expect("object");
+    for k in ["scene", "resolution", "params"] {
+        o.remove(k);
+    }
+    o.insert("scene".into(), json!("custom"));
+    v
+}
+
+fn snapshots(dir: &Path) -> Vec<PathBuf> {
+    spmhd::io::folder::list_complete_snapshots(dir)
+        .expect("list")
+        .into_iter()
+        .map(|(_, p)| p)
+        .collect()
+}
+
+fn columns(path: &Path) -> Vec<Column> {
+    snapshot::read_snapshot(path).expect("read").columns
+}
+
+fn f64_column(name: &str, width: usize, values: Vec<f64>) -> Column {
+    Column {
+        name: name.into(),
+        data: ColumnData::F64 { width, values },
+    }
+}
+
+/// An IC file of exactly what a scene's run starts from: its set-up in the snapshots'
+/// frame, the first guesses of h included, and only the contract's IC datasets.
+fn write_setup_file(config: &RunConfig, path: &Path) {
+    let (ic, origin) = driver::scene_start(config).expect("set-up");
+    let p = &ic.particles;
+    let flat = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+    let mut cols = vec![
+        f64_column("Coordinates", 3, flat(&p.x)),
+        f64_column("Velocities", 3, flat(&p.v)),
+        f64_column("Masses", 1, p.m.clone()),
+        f64_column("InternalEnergies", 1, p.u.clone()),
+        f64_column("SmoothingLengths", 1, p.h.clone()),
+        Column {
+            name: "ParticleIDs".into(),
+            data: ColumnData::U64(p.id.clone()),
+        },
+    ];
+    if p.fixed.iter().any(|&f| f) {
+        cols.push(Column {
+            name: "IsBoundary".into(),
+            data: ColumnData::U8(p.fixed.iter().map(|&f| f as u8).collect()),
+        });
+    }
+    if !p.b.is_empty() {
+        cols.push(f64_column("MagneticFluxDensities", 3, flat(&p.b)));
+    }
+    write_ic(path, ic.dim as i32, ic.domain.size(), origin, cols);
+}
+
+/// Writes `columns` as an IC file at time 0 (the header's other fields unused).
+fn write_ic(path: &Path, dim: i32, box_size: [f64; 3], origin: [f64; 3], columns: Vec<Column>) {
+    let rows = match &columns[0].data {
+        ColumnData::F64 { width, values } => values.len() / width,
+        ColumnData::U64(v) => v.len(),
+        ColumnData::U8(v) => v.len(),
+    };
+    let header = SnapshotHeader {
+        time: 0.0,
+        dimension: dim,
+        num_part: rows as u64,
+        box_size,
+        origin,
+        scene: "test".into(),
+        step: 0,
+        specification: String::new(),
+        code_name: "test".into(),
+        code_version: String::new(),
+        git_revision: String::new(),
+        restart: Default::default(),
+    };
+    snapshot::write_snapshot(path, &Snapshot { header, columns }).expect("write");
+}
+
+/// Where the file carries everything a scene's run starts from (its set-up, with the
+/// first guesses of h), the custom run is the scene's run, bit for bit, snapshot by
+/// snapshot: in a periodic box with an origin (Gresho), with walls (Sod, open along x)
+/// and with a magnetic field (Orszag-Tang).
+#[test]
+fn a_scenes_set_up_as_a_file_runs_as_the_scene_bit_for_bit() {
+    let cases = [
+        (
+            json!({"scene": "gresho", "resolution": 16, "t_end": 0.04, "snapshot_interval": 0.02}),
+            json!({}),
+        ),
+        (
+            json!({"scene": "sod", "dim": 2, "resolution": 16, "t_end": 0.04, "snapshot_interval": 0.02}),
+            json!({"x": "open"}),
+        ),
+        (
+            json!({"scene": "orszag_tang", "resolution": 16, "t_end": 0.02, "snapshot_interval": 0.01}),
+            json!({}),
+        ),
+    ];
+    for (spec, boundaries) in cases {
+        let tmp = tempfile::tempdir().expect("tmp");
+        let scene = resolve(spec.clone());
+        run(&scene, &tmp.path().join("scene"), None);
+        let file = tmp.path().join("setup.h5");
+        write_setup_file(&scene, &file);
+        let mut custom = as_custom(&scene);
+        custom["boundaries"] = boundaries;
+        let config = resolve_with_file(custom, &file).expect("custom spec");
+        run(&config, &tmp.path().join("custom"), Some(&file));
+        let (a, b) = (
+            snapshots(&tmp.path().join("scene")),
+            snapshots(&tmp.path().join("custom")),
+        );
+        assert_eq!(a.len(), b.len(), "{spec}");
+        for (x, y) in a.iter().zip(&b) {
+            assert!(columns(x) == columns(y), "{spec}: {} differs", y.display());
+        }
+    }
+}
+
+/// A scene's initial snapshot, written out by h5py with the IC datasets only and run as
+/// `custom` with the scene's settings, gives the scene's errors to 1e-6 relative. Not
+/// bit for bit: the snapshot holds the converged h, not the set-up's first guesses, and
+/// the h solve always takes a Newton step, which moves h by an ulp.
+#[test]
+fn a_scenes_first_snapshot_written_by_h5py_gives_the_scenes_errors() {
+    if !h5py_available() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("tmp");
+    let spec = json!({"scene": "gresho", "resolution": 16, "t_end": 0.1, "snapshot_interval": 0.1});
+    let scene = resolve(spec);
+    let want = run(&scene, &tmp.path().join("scene"), None);
+    let first = &snapshots(&tmp.path().join("scene"))[0];
+    let file = tmp.path().join("ic.h5");
+    let script = r#"
+import sys, h5py
+src, dst = h5py.File(sys.argv[1], "r"), h5py.File(sys.argv[2], "w")
+h = dst.create_group("Header")
+for k in ["BoxSize", "Dimension", "NumPart_Total", "Origin"]:
+    h.attrs[k] = src["Header"].attrs[k]
+p = dst.create_group("PartType0")
+for k in ["Coordinates", "Velocities", "Masses", "InternalEnergies", "ParticleIDs",
+          "SmoothingLengths"]:
+    p[k] = src["PartType0"][k][...]
+dst.close()
+"#;
+    let out = Command::new(python())
+        .args(["-c", script])
+        .arg(first)
+        .arg(&file)
+        .output()
+        .expect("python");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let config = resolve_with_file(as_custom(&scene), &file).expect("custom spec");
+    let dir = tmp.path().join("custom");
+    let got = run(&config, &dir, Some(&file));
+    assert!(
+        got.errors.is_empty(),
+        "custom has no reference: {:?}",
+        got.errors
+    );
+    let last = snapshots(&dir).pop().expect("snapshots");
+    let (header, state) = driver::read_state(&last, u64::MAX).expect("state");
+    let errors = driver::scene_errors(&scene, header.time, state, header.origin);
+    assert_eq!(
+        errors.keys().collect::<Vec<_>>(),
+        want.errors.keys().collect::<Vec<_>>()
+    );
+    for (k, v) in &want.errors {
+        let rel = (errors[k] - v).abs() / v.abs().max(1e-300);
+        assert!(
+            rel < 1e-6,
+            "{k}: {} against the scene's {v} ({rel:e})",
+            errors[k]
+        );
+    }
+    let drift = (got.conservation["energy"] - want.conservation["energy"]).abs();
+    assert!(drift < 1e-9, "energy drifts {got:?} vs {want:?}");
+}
+
+/// A job continued from another's snapshot with a longer t_end takes the first job's
+/// steps from there on: its last snapshot is the one-job run's, bit for bit, and its
+/// first is the snapshot it started from.
+#[test]
+fn a_branch_with_a_longer_t_end_ends_where_one_run_does_bit_for_bit() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
+    let mut short = base.clone();
+    short["t_end"] = json!(0.1);
+    let mut long = base.clone();
+    long["t_end"] = json!(0.2);
+    run(&resolve(short), &tmp.path().join("short"), None);
+    let whole = run(&resolve(long.clone()), &tmp.path().join("long"), None);
+    let from = snapshots(&tmp.path().join("short")).pop().expect("t = 0.1");
+    // The service names the job; the file is what it resolves to.
+    let summary = spmhd::ic::inspect(&from, u64::MAX).expect("a valid IC file");
+    assert_eq!(summary.time, 0.1);
+    let sha256 = snapshot::sha256_file(&from).expect("hash").sha256;
+    long["initial_conditions"] = json!({"job": "short", "snapshot": 2});
+    let config = RunSpec::from_value(long)
+        .and_then(|s| s.resolve_from(&Limits::default(), Some(&FoundIc { summary, sha256 })))
+        .expect("branch spec");
+    let dir = tmp.path().join("branch");
+    let branch = run(&config, &dir, Some(&from));
+    let (a, b) = (snapshots(&tmp.path().join("long")), snapshots(&dir));
+    assert_eq!(b.len(), 3, "t = 0.1, 0.15, 0.2");
+    let (first, from_cols) = (columns(&b[0]), columns(&from));
+    for (c, d) in first.iter().zip(&from_cols) {
+        assert!(c == d, "{} differs", c.name);
+    }
+    assert_eq!(first.len(), from_cols.len());
+    assert!(columns(a.last().unwrap()) == columns(b.last().unwrap()));
+    assert_eq!(branch.errors, whole.errors);
+    assert_eq!(branch.steps, whole.steps);
+    // Provenance: the branch's snapshots name where its particles came from.
+    let spec = snapshot::read_snapshot(b.last().unwrap())
+        .expect("read")
+        .header
+        .specification;
+    let stored: Value = serde_json::from_str(&spec).expect("json");
+    assert_eq!(stored["initial_conditions"]["job"], "short");
+    assert_eq!(stored["initial_conditions"]["snapshot"], 2);
+}
+
+/// An IC file of cold gas (u = 1e-6, m = 1e-3) at `x` moving at `v`, with first guesses
+/// `h`, in 2D where `box_size[2]` is 0 and in 3D otherwise.
+fn write_particles(path: &Path, x: &[[f64; 3]], v: &[[f64; 3]], h: f64, box_size: [f64; 3]) {
+    let n = x.len();
+    let flat = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+    let dim = if box_size[2] == 0.0 { 2 } else { 3 };
+    let columns = vec![
+        f64_column("Coordinates", 3, flat(x)),
+        f64_column("Velocities", 3, flat(v)),
+        f64_column("Masses", 1, vec![1e-3; n]),
+        f64_column("InternalEnergies", 1, vec![1e-6; n]),
+        f64_column("SmoothingLengths", 1, vec![h; n]),
+        Column {
+            name: "ParticleIDs".into(),
+            data: ColumnData::U64((1..=n as u64).collect()),
+        },
+    ];
+    write_ic(path, dim, box_size, [0.0; 3], columns);
+}
+
+/// A gas slab in a uniform field, open along g: its momentum grows as M g t exactly
+/// (the pressure forces are pair forces), and e_kin + e_int + e_pot is kept.
+#[test]
+fn a_uniform_field_accelerates_the_centre_of_mass_at_g_and_keeps_the_energy() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let file = tmp.path().join("slab.h5");
+    let (nx, ny) = (16, 8);
+    let mut x = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            x.push([
+                (i as f64 + 0.5) / nx as f64,
+                0.3 + j as f64 / nx as f64,
+                0.0,
+            ]);
+        }
+    }
+    let v = vec![[0.0; 3]; x.len()];
+    write_particles(&file, &x, &v, 1.2 / nx as f64, [1.0, 1.0, 0.0]);
+    let spec = json!({"scene": "custom", "t_end": 0.2, "snapshot_interval": 0.2,
+        "boundaries": {"y": "open"}, "external": {"uniform": [0.0, -1.0, 0.0]}});
+    let config = resolve_with_file(spec, &file).expect("spec");
+    let dir = tmp.path().join("run");
+    let s = run(&config, &dir, Some(&file));
+    assert!(!s.conservation.contains_key("momentum"), "{s:?}");
+    assert!(s.conservation["energy"] < 1e-4, "{s:?}");
+    let (header, state) = driver::read_state(&snapshots(&dir).pop().unwrap(), u64::MAX).unwrap();
+    let mass: f64 = state.m.iter().sum();
+    let p_y: f64 = state.m.iter().zip(&state.v).map(|(m, v)| m * v[1]).sum();
+    let want = -mass * header.time;
+    assert!(
+        (p_y - want).abs() < 1e-12 * mass,
+        "P_y {p_y} against M g t = {want}"
+    );
+    let rows = std::fs::read_to_string(dir.join("diagnostics.jsonl")).unwrap();
+    let last: Value = serde_json::from_str(rows.lines().last().unwrap()).unwrap();
+    let e_pot = last["e_pot"].as_f64().expect("e_pot in the diagnostics");
+    let sum = ["e_kin", "e_int", "e_mag"]
+        .iter()
+        .map(|k| last[k].as_f64().unwrap())
+        .sum::<f64>();
+    assert!((last["e_tot"].as_f64().unwrap() - (sum + e_pot)).abs() < 1e-12);
+}
+
+/// A cold ring of gas on a circular orbit about a point mass, its plane tilted to every
+/// axis (the keynote's orbits that are orbits whatever the symmetry axes): after ten
+/// orbits each particle keeps its radius to 1 %, the ring its plane, the angular momentum
+/// about the mass is kept to round-off, and the energy to the leapfrog's error.
+#[test]
+fn orbits_about_a_point_mass_keep_their_radius_and_angular_momentum() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let file = tmp.path().join("orbits.h5");
+    let centre = [2.0, 2.0, 2.0];
+    let gm: f64 = 1.0;
+    // A unit normal tilted to every axis, and two unit vectors in its plane.
+    let n = [1.0, 2.0, 3.0].map(|c: f64| c / 14f64.sqrt());
+    let e1 = [2.0, -1.0, 0.0].map(|c: f64| c / 5f64.sqrt());
+    let e2 = [
+        n[1] * e1[2] - n[2] * e1[1],
+        n[2] * e1[0] - n[0] * e1[2],
+        n[0] * e1[1] - n[1] * e1[0],
+    ];
+    let (mut x, mut v) = (Vec::new(), Vec::new());
+    let r: f64 = 1.0;
+    let count = 64;
+    for k in 0..count {
+        let phi = k as f64 * std::f64::consts::TAU / count as f64;
+        let (c, s) = (phi.cos(), phi.sin());
+        let speed = (gm / r).sqrt();
+        x.push(std::array::from_fn(|i| {
+            centre[i] + r * (c * e1[i] + s * e2[i])
+        }));
+        v.push(std::array::from_fn(|i| speed * (-s * e1[i] + c * e2[i])));
+    }
+    write_particles(&file, &x, &v, 0.1, [4.0; 3]);
+    let period = std::f64::consts::TAU;
+    let spec = json!({"scene": "custom", "t_end": 10.0 * period, "snapshot_interval": period,
+        "boundaries": {"x": "open", "y": "open", "z": "open"},
+        "external": {"point_mass": {"position": centre, "gm": gm, "softening": 1e-3}}});
+    let config = resolve_with_file(spec, &file).expect("spec");
+    let dir = tmp.path().join("run");
+    let s = run(&config, &dir, Some(&file));
+    assert!(s.conservation["angular_momentum"] < 1e-12, "{s:?}");
+    assert!(s.conservation["energy"] < 1e-3, "{s:?}");
+    let (_, state) = driver::read_state(&snapshots(&dir).pop().unwrap(), u64::MAX).unwrap();
+    for (i, xi) in state.x.iter().enumerate() {
+        let d: [f64; 3] = std::array::from_fn(|k| xi[k] - centre[k]);
+        let radius = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+        assert!((radius - r).abs() < 1e-2, "particle {i} at radius {radius}");
+        let out_of_plane = d.iter().zip(&n).map(|(a, b)| a * b).sum::<f64>();
+        assert!(
+            out_of_plane.abs() < 1e-9,
+            "particle {i} leaves the plane by {out_of_plane}"
+        );
+    }
+}
