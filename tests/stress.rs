@@ -245,6 +245,20 @@ fn random_boxes_to_t_10_keep_their_energy() {
     long_run("random_box_3d");
 }
 
+/// Ten orbits of the tilted ring about its point mass: its mean radius within 1 %, its
+/// plane and its angular momentum about the mass kept (the latter to round-off).
+#[test]
+fn a_keplerian_ring_for_10_orbits_keeps_its_radius_plane_and_angular_momentum() {
+    let r = long_run("keplerian_ring");
+    assert!(r.errors["radius_error"] < 0.01, "{:?}", r.errors);
+    assert!(r.errors["tilt"] < 1e-9, "{:?}", r.errors);
+    assert!(
+        r.angular_momentum_drift.is_some_and(|d| d < 1e-12),
+        "{:?}",
+        r.angular_momentum_drift
+    );
+}
+
 #[test]
 fn field_loop_for_10_crossings_keeps_its_energy_and_most_of_its_field() {
     let r = long_run("field_loop");

@@ -70,7 +70,7 @@ const fn conserving(
 
 /// The suite: sound waves 100 periods in 1D, 2D and 3D, Alfven wave 20 periods, field
 /// loop 10 crossings (100 in the full version), Gresho t = 10, Orszag-Tang t = 2,
-/// Kelvin-Helmholtz t = 5, random box t = 10.
+/// Kelvin-Helmholtz t = 5, random box t = 10, the Keplerian ring 10 orbits.
 pub const LONG_RUNS: &[LongRun] = &[
     conserving(
         "sound_wave_1d",
@@ -180,6 +180,21 @@ pub const LONG_RUNS: &[LongRun] = &[
         &["dim=3", "resolution=8", "t_end=10", "snapshot_interval=5"],
         &["dim=3", "resolution=16", "t_end=10", "snapshot_interval=5"],
     ),
+    // Ten orbits (t = 20 pi) at the mid-line.
+    conserving(
+        "keplerian_ring",
+        "keplerian_ring",
+        &[
+            "resolution=6",
+            "t_end=62.83185307179586",
+            "snapshot_interval=31.41592653589793",
+        ],
+        &[
+            "resolution=8",
+            "t_end=62.83185307179586",
+            "snapshot_interval=31.41592653589793",
+        ],
+    ),
 ];
 
 /// The case named `name`.
@@ -201,6 +216,9 @@ pub struct LongResult {
     pub errors: BTreeMap<String, f64>,
     /// Sound waves: the rms velocity across the wave at `t_end`, over the amplitude.
     pub transverse: Option<f64>,
+    /// The relative drift of the angular momentum, where the run conserves it.
+    #[serde(default)]
+    pub angular_momentum_drift: Option<f64>,
 }
 
 impl LongResult {
@@ -251,6 +269,7 @@ pub fn run_long(
             .copied()
             .unwrap_or(f64::NAN),
         energy_bound: case.energy_bound,
+        angular_momentum_drift: summary.conservation.get("angular_momentum").copied(),
         errors: summary.errors,
         transverse,
     })
@@ -344,6 +363,7 @@ mod tests {
             energy_bound: ENERGY_BOUND,
             errors: BTreeMap::from([("velocity_l2".to_string(), 0.5)]),
             transverse: None,
+            angular_momentum_drift: None,
         };
         let md = long_markdown(&[result("kept", 1e-4), result("lost", 2e-3)]);
         let row = |name: &str| md.lines().find(|l| l.starts_with(&format!("| {name} |")));

@@ -45,6 +45,10 @@ pub trait Scene: Sync {
     fn params(&self) -> &'static [Param] {
         &[]
     }
+    /// The external field the scene's problem has (`keplerian_ring`'s point mass).
+    fn external(&self) -> Option<crate::spec::External> {
+        None
+    }
     /// What its errors are measured against.
     fn reference(&self) -> &'static str;
     /// The number of particles (walls included) that `setup` will make, without making them.
@@ -64,6 +68,7 @@ pub mod custom;
 pub mod field_loop;
 pub mod gresho;
 pub mod kelvin_helmholtz;
+pub mod keplerian_ring;
 mod magnetic;
 pub mod noh;
 pub mod orszag_tang;
@@ -86,6 +91,7 @@ static SCENES: &[&dyn Scene] = &[
     &brio_wu::BrioWu,
     &field_loop::FieldLoop,
     &orszag_tang::OrszagTang,
+    &keplerian_ring::KeplerianRing,
 ];
 
 /// The kernel of every scene that does not choose another: M4 at its default hfact.

@@ -506,7 +506,10 @@ impl RunSpec {
             h_tolerance,
             snapshot_interval,
             params,
-            external: start::resolve_external(self.external.as_ref(), dim, start.periodic(dim))?,
+            external: match scene.external() {
+                Some(own) => Some(own),
+                None => start::resolve_external(self.external.as_ref(), dim, start.periodic(dim))?,
+            },
             initial_conditions: start.source,
             boundaries: start.boundaries.map(BoundariesSpec::from_axes),
         };

@@ -240,7 +240,7 @@ pub(super) fn resolve_start(
     if !custom && spec.boundaries.is_some() {
         return Err(only_custom("boundaries"));
     }
-    if !custom && spec.external.is_some() {
+    if !custom && spec.external.is_some() && spec.external != scene.external() {
         return Err(only_custom("external"));
     }
     let Some(ics) = &spec.initial_conditions else {
