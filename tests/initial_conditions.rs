@@ -409,3 +409,70 @@ fn orbits_about_a_point_mass_keep_their_radius_and_angular_momentum() {
         );
     }
 }
+
+/// A file as SWIFT's and GADGET's IC writers make it, by h5py: f32 coordinates and
+/// velocities, i32 IDs, SWIFT's singular `InternalEnergy` and `SmoothingLength`, one
+/// `BoxSize` for a cube, a scalar `Dimension` of int64, and datasets spmhd does not read.
+/// It is read as written, every value widened exactly.
+#[test]
+fn a_swift_style_file_by_h5py_reads_as_written() {
+    if !h5py_available() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("tmp");
+    let file = tmp.path().join("swift.h5");
+    let script = r#"
+import sys, h5py, numpy as np
+n = 216
+g = (np.arange(6) + 0.5) / 6
+x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(n, 3).astype(np.float32)
+with h5py.File(sys.argv[1], "w") as f:
+    h = f.create_group("Header")
+    h.attrs["BoxSize"] = 1.0
+    h.attrs["Dimension"] = 3
+    h.attrs["NumPart_Total"] = np.array([n, 0, 0, 0, 0, 0], dtype=np.uint32)
+    h.attrs["Time"] = 0.25
+    p = f.create_group("PartType0")
+    p["Coordinates"] = x
+    p["Velocities"] = np.full((n, 3), 0.5, dtype=np.float32)
+    p["Masses"] = np.full(n, 1.0 / n, dtype=np.float32)
+    p["InternalEnergy"] = np.full(n, 1.5, dtype=np.float32)
+    p["SmoothingLength"] = np.full(n, 0.2, dtype=np.float32)
+    p["ParticleIDs"] = np.arange(100, 100 + n, dtype=np.int32)
+    p["Potentials"] = np.zeros(n)
+    f.create_group("PartType1")["Coordinates"] = np.zeros((5, 3))
+"#;
+    let out = Command::new(python())
+        .args(["-c", script])
+        .arg(&file)
+        .output()
+        .expect("python");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = spmhd::ic::inspect(&file, 1000).expect("a valid SWIFT-style file");
+    assert_eq!(
+        (s.particles, s.dim, s.box_size, s.time),
+        (216, 3, [1.0; 3], 0.25)
+    );
+    assert!(!s.mhd);
+    let names: Vec<&str> = s.fields.iter().map(String::as_str).collect();
+    assert!(names.contains(&"InternalEnergy") && names.contains(&"SmoothingLength"));
+    assert!(!names.contains(&"Potentials"));
+    let g = (0.5f32 / 6.0) as f64;
+    assert_eq!(s.lo, [g; 3], "f32 coordinates widen exactly");
+    // And it runs, from its Time.
+    let spec = json!({"scene": "custom", "t_end": 0.3, "snapshot_interval": 0.05});
+    let config = resolve_with_file(spec, &file).expect("spec");
+    let dir = tmp.path().join("run");
+    let summary = run(&config, &dir, Some(&file));
+    assert_eq!(summary.t_end, 0.3);
+    let first = &snapshots(&dir)[0];
+    let (header, state) = driver::read_state(first, 1000).expect("state");
+    assert_eq!(header.time, 0.25);
+    let mut ids = state.id.clone();
+    ids.sort_unstable();
+    assert_eq!(ids, (100..316).collect::<Vec<u64>>());
+}
