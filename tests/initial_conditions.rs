@@ -35,6 +35,20 @@ fn h5py_available() -> bool {
     ok
 }
 
+/// Runs `script` with `args`, failing the test with its stderr if it fails.
+fn run_python(script: &str, args: &[&Path]) {
+    let out = Command::new(python())
+        .args(["-c", script])
+        .args(args)
+        .output()
+        .expect("python");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn resolve(spec: Value) -> RunConfig {
     RunSpec::from_value(spec)
         .and_then(|s| s.resolve(&Limits::default()))
@@ -211,17 +225,7 @@ for k in ["Coordinates", "Velocities", "Masses", "InternalEnergies", "ParticleID
     p[k] = src["PartType0"][k][...]
 dst.close()
 "#;
-    let out = Command::new(python())
-        .args(["-c", script])
-        .arg(first)
-        .arg(&file)
-        .output()
-        .expect("python");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_python(script, &[first.as_path(), file.as_path()]);
     let config = resolve_with_file(as_custom(&scene), &file).expect("custom spec");
     let dir = tmp.path().join("custom");
     let got = run(&config, &dir, Some(&file));
@@ -442,16 +446,7 @@ with h5py.File(sys.argv[1], "w") as f:
     p["Potentials"] = np.zeros(n)
     f.create_group("PartType1")["Coordinates"] = np.zeros((5, 3))
 "#;
-    let out = Command::new(python())
-        .args(["-c", script])
-        .arg(&file)
-        .output()
-        .expect("python");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_python(script, &[file.as_path()]);
     let s = spmhd::ic::inspect(&file, 1000).expect("a valid SWIFT-style file");
     assert_eq!(
         (s.particles, s.dim, s.box_size, s.time),
