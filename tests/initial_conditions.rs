@@ -471,3 +471,39 @@ with h5py.File(sys.argv[1], "w") as f:
     ids.sort_unstable();
     assert_eq!(ids, (100..316).collect::<Vec<u64>>());
 }
+
+/// A branch with a field that changes the steps (another kernel) starts afresh from the
+/// snapshot's particles at its time: it runs from t = 0.1 to 0.2 on the first job's grid
+/// of snapshot times, and ends near the one-job run (the same tube, another kernel).
+#[test]
+fn a_branch_with_another_kernel_starts_afresh_at_the_snapshots_time() {
+    let tmp = tempfile::tempdir().expect("tmp");
+    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
+    let mut short = base.clone();
+    short["t_end"] = json!(0.1);
+    let mut long = base.clone();
+    long["t_end"] = json!(0.2);
+    run(&resolve(short), &tmp.path().join("short"), None);
+    let whole = run(&resolve(long.clone()), &tmp.path().join("long"), None);
+    let from = snapshots(&tmp.path().join("short")).pop().expect("t = 0.1");
+    let summary = spmhd::ic::inspect(&from, u64::MAX).expect("a valid IC file");
+    let sha256 = snapshot::sha256_file(&from).expect("hash").sha256;
+    long["initial_conditions"] = json!({"job": "short", "snapshot": 2});
+    long["kernel"] = json!("m6");
+    let config = RunSpec::from_value(long)
+        .and_then(|s| s.resolve_from(&Limits::default(), Some(&FoundIc { summary, sha256 })))
+        .expect("branch spec");
+    let dir = tmp.path().join("branch");
+    let branch = run(&config, &dir, Some(&from));
+    let times: Vec<f64> = snapshots(&dir)
+        .iter()
+        .map(|p| snapshot::read_snapshot(p).expect("read").header.time)
+        .collect();
+    assert_eq!(times, [0.1, 0.15000000000000002, 0.2]);
+    let (a, b) = (whole.errors["density_l1"], branch.errors["density_l1"]);
+    assert!(
+        (b - a).abs() < 0.5 * a,
+        "density L1 {b} against the one-job run's {a}"
+    );
+    assert!(branch.conservation["energy"] < 1e-3, "{branch:?}");
+}
