@@ -507,3 +507,52 @@ fn a_branch_with_another_kernel_starts_afresh_at_the_snapshots_time() {
     );
     assert!(branch.conservation["energy"] < 1e-3, "{branch:?}");
 }
+
+/// Files crafted to be hostile are refused without being decoded: a dataset declared
+/// with a billion rows (chunked and deflated, a few KiB on disk: a decompression bomb)
+/// where the header says 8, and a header that declares more particles than the limit;
+/// groups nested 300 deep beside the datasets are never walked.
+#[test]
+fn hostile_files_are_refused_before_anything_is_decoded() {
+    if !h5py_available() {
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("tmp");
+    let script = r#"
+import sys, h5py, numpy as np
+def base(path, count, rows):
+    f = h5py.File(path, "w")
+    h = f.create_group("Header")
+    h.attrs["BoxSize"] = [1.0, 1.0, 1.0]
+    h.attrs["Dimension"] = 3
+    h.attrs["NumPart_Total"] = [count, 0, 0, 0, 0, 0]
+    p = f.create_group("PartType0")
+    p.create_dataset("Coordinates", shape=(rows, 3), dtype="f8", chunks=(min(rows, 65536), 3),
+                     compression="gzip", fillvalue=0.5)
+    for k in ["Masses", "InternalEnergies"]:
+        p[k] = np.ones(8)
+    p["Velocities"] = np.zeros((8, 3))
+    p["ParticleIDs"] = np.arange(8)
+    return f
+base(sys.argv[1] + "/bomb.h5", 8, 10**9).close()
+base(sys.argv[1] + "/many.h5", 10**12, 8).close()
+f = base(sys.argv[1] + "/deep.h5", 8, 8)
+g = f
+for i in range(300):
+    g = g.create_group("g")
+f.close()
+"#;
+    run_python(script, &[tmp.path()]);
+    let bomb = tmp.path().join("bomb.h5");
+    assert!(
+        std::fs::metadata(&bomb).unwrap().len() < 1 << 20,
+        "the bomb is small on disk"
+    );
+    let e = spmhd::ic::inspect(&bomb, 1000).expect_err("refused");
+    assert_eq!(e.place, "/PartType0/Coordinates", "{e}");
+    let e = spmhd::ic::inspect(&tmp.path().join("many.h5"), 1000).expect_err("refused");
+    assert_eq!(e.place, "/Header/NumPart_Total", "{e}");
+    // Nesting elsewhere in the file is never walked: the file is read as its datasets.
+    let s = spmhd::ic::inspect(&tmp.path().join("deep.h5"), 1000).expect("read");
+    assert_eq!(s.particles, 8);
+}
