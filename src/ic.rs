@@ -92,14 +92,9 @@ pub fn check(f: &IcFile) -> Result<IcSummary, IcError> {
     check_vectors("Coordinates", &f.coordinates, dim)?;
     check_vectors("Velocities", &f.velocities, 3)?;
     check_positive("Masses", &f.masses)?;
-    let energy = f
-        .fields
-        .iter()
-        .find(|n| n.starts_with("InternalEnerg"))
-        .map_or("InternalEnergies", String::as_str);
-    check_positive(energy, &f.internal_energies)?;
+    check_positive(spelling(f, &initial::ENERGIES), &f.internal_energies)?;
     if let Some(h) = &f.smoothing_lengths {
-        check_positive("SmoothingLengths", h)?;
+        check_positive(spelling(f, &initial::LENGTHS), h)?;
     }
     if let Some(b) = &f.magnetic {
         check_vectors("MagneticFluxDensities", b, 3)?;
@@ -130,6 +125,14 @@ pub fn check(f: &IcFile) -> Result<IcSummary, IcError> {
         hi,
         periodic: f.periodic,
     })
+}
+
+/// The spelling of a dataset that the file used (of `choices`, the contract's first).
+fn spelling<'a>(f: &'a IcFile, choices: &[&'a str]) -> &'a str {
+    f.fields
+        .iter()
+        .find(|n| choices.contains(&n.as_str()))
+        .map_or(choices[0], String::as_str)
 }
 
 fn place(name: &str) -> String {
@@ -181,6 +184,22 @@ pub enum Boundary {
     Open,
 }
 
+impl Boundary {
+    /// Periodic where `periodic`, else open.
+    pub fn from_periodic(periodic: bool) -> Self {
+        if periodic {
+            Boundary::Periodic
+        } else {
+            Boundary::Open
+        }
+    }
+}
+
+/// The axes among the first `dim` that are periodic.
+pub fn periodic_axes(boundaries: &[Boundary; 3], dim: u8) -> [bool; 3] {
+    std::array::from_fn(|k| k < dim as usize && boundaries[k] == Boundary::Periodic)
+}
+
 /// Whether the particles lie where `boundaries` allow: in [0, BoxSize) along every
 /// periodic axis. The message names the axis.
 pub fn check_box(s: &IcSummary, boundaries: &[Boundary; 3]) -> Result<(), String> {
@@ -200,7 +219,8 @@ pub fn check_box(s: &IcSummary, boundaries: &[Boundary; 3]) -> Result<(), String
 pub struct Load {
     pub dim: u8,
     pub hfact: f64,
-    pub boundaries: [Boundary; 3],
+    /// `None`: the ones the file records (an spmhd snapshot's `/Restart`).
+    pub boundaries: Option<[Boundary; 3]>,
     pub mhd: bool,
 }
 
@@ -219,16 +239,26 @@ pub fn load(
             format!("{} but the run is {}D", s.dim, how.dim),
         ));
     }
-    check_box(&s, &how.boundaries).map_err(|m| err("/PartType0/Coordinates", m))?;
-    Ok((particles(f, &s, how), s.origin, s.time))
+    let boundaries = match (how.boundaries, s.periodic) {
+        (Some(b), _) => b,
+        (None, Some(own)) => own.map(Boundary::from_periodic),
+        (None, None) => {
+            return Err(err(
+                "/Restart",
+                "no boundaries given and none recorded: not an spmhd snapshot",
+            ))
+        }
+    };
+    check_box(&s, &boundaries).map_err(|m| err("/PartType0/Coordinates", m))?;
+    Ok((particles(f, &s, &boundaries, how), s.origin, s.time))
 }
 
-fn particles(f: IcFile, s: &IcSummary, how: Load) -> InitialConditions {
+fn particles(f: IcFile, s: &IcSummary, boundaries: &[Boundary; 3], how: Load) -> InitialConditions {
     let d = s.dim as usize;
     let n = f.masses.len();
     let mut hi = [0.0; 3];
     hi[..d].copy_from_slice(&s.box_size[..d]);
-    let periodic = std::array::from_fn(|k| k < d && how.boundaries[k] == Boundary::Periodic);
+    let periodic = periodic_axes(boundaries, s.dim);
     // Without a first guess, h from the box's mean density (h is solved as always).
     let h = f.smoothing_lengths.unwrap_or_else(|| {
         let volume: f64 = s.box_size[..d].iter().product();

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use super::RunError;
 use crate::engine::state::{InitialConditions, ParticleState};
-use crate::ic::{self, Boundary};
+use crate::ic;
 use crate::io::snapshot;
 use crate::scenes::Scene;
 use crate::spec::RunConfig;
@@ -46,50 +46,25 @@ pub fn verify(config: &RunConfig, dir: &Path) -> Result<(), RunError> {
 }
 
 pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh, RunError> {
-    let Some(source) = &config.initial_conditions else {
+    if config.initial_conditions.is_none() {
         let (ic, origin) = to_file_frame(scene.setup(config));
         return Ok(Fresh {
             ic,
             origin,
             t0: 0.0,
         });
-    };
+    }
     let path = dir.join(IC_FILE);
-    let boundaries = config
-        .boundaries
-        .map_or_else(|| own_boundaries(&path, config), |b| Ok(b.axes()))?;
     let how = ic::Load {
         dim: config.dim,
         hfact: config.hfact,
-        boundaries,
+        // A scene continued from its own snapshot: the boundaries the file records.
+        boundaries: config.boundaries.map(|b| b.axes()),
         mhd: config.mhd.is_some(),
     };
-    let max = source.particles.unwrap_or(0);
-    let (ic, origin, t0) = ic::load(&path, max, how)
+    let (ic, origin, t0) = ic::load(&path, config.particle_count(), how)
         .map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))?;
     Ok(Fresh { ic, origin, t0 })
-}
-
-/// The boundaries of a scene's run continued from one of its snapshots: the ones its
-/// `/Restart` records.
-fn own_boundaries(path: &Path, config: &RunConfig) -> Result<[Boundary; 3], RunError> {
-    let max = config
-        .initial_conditions
-        .as_ref()
-        .and_then(|i| i.particles)
-        .unwrap_or(0);
-    let s =
-        ic::inspect(path, max).map_err(|e| RunError::Setup(format!("{}: {e}", path.display())))?;
-    let periodic = s
-        .periodic
-        .ok_or_else(|| RunError::Setup(format!("{}: not an spmhd snapshot", path.display())))?;
-    Ok(periodic.map(|p| {
-        if p {
-            Boundary::Periodic
-        } else {
-            Boundary::Open
-        }
-    }))
 }
 
 /// A scene's set-up moved by -lo along its periodic axes (into [0, size)), and the

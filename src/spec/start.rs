@@ -209,11 +209,10 @@ pub(super) struct Start {
 }
 
 impl Start {
-    /// The periodic axes of a run from initial conditions; a scene's own set-up admits no
-    /// external field, so its axes do not matter here.
+    /// The periodic axes of a run from initial conditions (a user's `external` is for
+    /// scene `custom` alone, whose boundaries these are).
     pub fn periodic(&self, dim: u8) -> [bool; 3] {
-        let b = self.boundaries.unwrap_or_default();
-        std::array::from_fn(|k| k < dim as usize && b[k] == Boundary::Periodic)
+        crate::ic::periodic_axes(&self.boundaries.unwrap_or_default(), dim)
     }
 }
 
@@ -264,15 +263,7 @@ pub(super) fn resolve_start(
     let source = resolve_source(ics, found)?;
     let s = &found.summary;
     let boundaries = if custom {
-        let own = s.periodic.map(|p| {
-            p.map(|p| {
-                if p {
-                    Boundary::Periodic
-                } else {
-                    Boundary::Open
-                }
-            })
-        });
+        let own = s.periodic.map(|p| p.map(Boundary::from_periodic));
         let axes = match (&spec.boundaries, own) {
             (Some(b), _) => b.axes(),
             (None, Some(own)) => own,
