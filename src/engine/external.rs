@@ -8,17 +8,10 @@
 //! ```
 //!
 //! A per-particle pass apart from the pair loops: a run without a field has no pass at
-//! all (`Field::of` is `None`), and the pair loops are the same for both.
+//! all (`Params::external` is `None`), and the pair loops are the same for both.
 
 use super::vec;
-
-/// A softened point mass.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PointMass {
-    pub position: [f64; 3],
-    pub gm: f64,
-    pub softening: f64,
-}
+pub use crate::spec::PointMass;
 
 /// The external field of a run, the sum of its parts.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

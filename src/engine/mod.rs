@@ -91,11 +91,7 @@ pub fn params(config: &RunConfig) -> Params {
         sort_every: order::REORDER_EVERY,
         external: config.external.map(|e| external::Field {
             uniform: e.uniform.unwrap_or([0.0; 3]),
-            point_mass: e.point_mass.map(|p| external::PointMass {
-                position: p.position,
-                gm: p.gm,
-                softening: p.softening,
-            }),
+            point_mass: e.point_mass,
         }),
     }
 }
