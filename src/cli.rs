@@ -509,10 +509,7 @@ fn resolve_run(args: RunArgs) -> anyhow::Result<(spec::RunConfig, Option<PathBuf
     if let Some(path) = &args.ic {
         value["initial_conditions"] = serde_json::json!({ "file": path.display().to_string() });
     }
-    for assignment in &args.set {
-        spec::apply_set(&mut value, assignment)?;
-    }
-    let run = spec::RunSpec::from_value(value)?;
+    let run = spec::with_sets(value, &args.set)?;
     let limits = Limits::default();
     let Some(ics) = &run.initial_conditions else {
         return Ok((run.resolve(&limits)?, None));

@@ -120,10 +120,8 @@ async fn find_initial_conditions(
                 missing("snapshot", format!("snapshot {snapshot} of job '{job}'"))
             })?;
             let path = s.worker.job_dir(job).join(&snap.path);
-            let limit = s.limits.max_particles;
-            let summary = tokio::task::spawn_blocking(move || crate::ic::inspect(&path, limit))
-                .await
-                .map_err(|e| ApiError::Io(std::io::Error::other(e.to_string())))?
+            let summary = super::uploads::inspect(path, s.limits.max_particles)
+                .await?
                 .map_err(|e| {
                     ApiError::Spec(SpecError::new(
                         "invalid_initial_conditions",

@@ -21,6 +21,7 @@ use tokio::io::AsyncWriteExt;
 use super::auth::Caller;
 use super::error::ApiError;
 use super::AppState;
+use crate::ic::{IcError, IcSummary};
 use crate::spec::SpecError;
 use crate::store::{Upload, UploadDeleted};
 
@@ -71,14 +72,7 @@ pub async fn create(
             });
         }
     };
-    let limit = s.limits.max_particles;
-    let checked = {
-        let path = partial.clone();
-        tokio::task::spawn_blocking(move || crate::ic::inspect(&path, limit))
-            .await
-            .map_err(|e| ApiError::Io(std::io::Error::other(e.to_string())))?
-    };
-    let summary = match checked {
+    let summary = match inspect(partial.clone(), s.limits.max_particles).await? {
         Ok(summary) => summary,
         Err(e) => {
             let _ = tokio::fs::remove_file(&partial).await;
@@ -148,8 +142,18 @@ async fn receive(body: Body, path: &FsPath, max: u64) -> Result<(u64, String), R
     Ok((bytes, hex::encode(hasher.finalize())))
 }
 
+/// `ic::inspect` off the async threads (it reads the whole file).
+pub async fn inspect(
+    path: PathBuf,
+    max_particles: u64,
+) -> Result<Result<IcSummary, IcError>, ApiError> {
+    tokio::task::spawn_blocking(move || crate::ic::inspect(&path, max_particles))
+        .await
+        .map_err(|e| ApiError::Io(std::io::Error::other(e.to_string())))
+}
+
 /// 422 naming the dataset or attribute at fault.
-fn invalid_file(e: crate::ic::IcError) -> ApiError {
+fn invalid_file(e: IcError) -> ApiError {
     ApiError::Spec(SpecError::new(
         "invalid_initial_conditions",
         e.place,

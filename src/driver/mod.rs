@@ -244,8 +244,18 @@ pub fn scene_errors(
     origin: [f64; 3],
 ) -> BTreeMap<String, f64> {
     scenes::find(&config.scene).map_or_else(BTreeMap::new, |s| {
-        s.errors(config, t, &start::in_scene_frame(state, origin))
+        errors_in_scene_frame(s, config, t, state, origin)
     })
+}
+
+fn errors_in_scene_frame(
+    scene: &dyn Scene,
+    config: &RunConfig,
+    t: f64,
+    state: engine::state::ParticleState,
+    origin: [f64; 3],
+) -> BTreeMap<String, f64> {
+    scene.errors(config, t, &start::in_scene_frame(state, origin))
 }
 
 /// Runs `config` in `dir` (created if missing), without budgets.
@@ -547,11 +557,7 @@ fn summarise(
         particle_steps: run.particle_steps,
         wall_s,
         t_end: clock.t,
-        errors: scene.errors(
-            config,
-            clock.t,
-            &start::in_scene_frame(state.clone(), run.origin),
-        ),
+        errors: errors_in_scene_frame(scene, config, clock.t, state, run.origin),
         conservation: c.drifts,
         not_conserved: c.left_out,
         initial_conditions: config.initial_conditions.clone().map(Box::new),

@@ -112,7 +112,7 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
     };
     // No more particles than the run has: a damaged or foreign file cannot make the
     // reader allocate beyond the run's own size.
-    let snap = snapshot::read_snapshot_bounded(&path, particle_count(config))?;
+    let snap = snapshot::read_snapshot_bounded(&path, config.particle_count())?;
     let stored: Option<RunConfig> = serde_json::from_str(&snap.header.specification).ok();
     if stored.as_ref() != Some(config) {
         return Err(RunError::Setup(format!(
@@ -126,10 +126,6 @@ pub fn load_last(config: &RunConfig, dir: &Path) -> Result<Option<Progress>, Run
     Ok(Some(run))
 }
 
-fn particle_count(config: &RunConfig) -> u64 {
-    crate::scenes::find(&config.scene).map_or(0, |s| s.particle_count(config))
-}
-
 /// A run continued from another job's snapshot at `path` (the run's initial conditions)
 /// with the whole state it holds, where the run that wrote it differs from `config` only
 /// in what does not change a step: `t_end`, `snapshot_interval`, where its own particles
@@ -137,7 +133,7 @@ fn particle_count(config: &RunConfig) -> u64 {
 /// `None` where it differs in more (or the file is no full spmhd snapshot): the run
 /// starts afresh from the file's particles.
 pub fn continuation(config: &RunConfig, path: &Path) -> Result<Option<Progress>, RunError> {
-    let Ok(snap) = snapshot::read_snapshot_bounded(path, particle_count(config)) else {
+    let Ok(snap) = snapshot::read_snapshot_bounded(path, config.particle_count()) else {
         return Ok(None);
     };
     let Ok(mut stored) = serde_json::from_str::<RunConfig>(&snap.header.specification) else {

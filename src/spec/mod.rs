@@ -514,11 +514,7 @@ impl RunSpec {
             boundaries: start.boundaries.map(BoundariesSpec::from_axes),
         };
         scene.validate(&config)?;
-        let n = config
-            .initial_conditions
-            .as_ref()
-            .and_then(|i| i.particles)
-            .unwrap_or_else(|| scene.particle_count(&config));
+        let n = config.particle_count();
         if n > limits.max_particles {
             return Err(SpecError::new(
                 "too_many_particles",
@@ -534,6 +530,16 @@ impl RunSpec {
 }
 
 impl RunConfig {
+    /// The run's particles, walls included: its file's where it starts from initial
+    /// conditions, else the number its scene's set-up makes.
+    pub fn particle_count(&self) -> u64 {
+        self.initial_conditions
+            .as_ref()
+            .and_then(|i| i.particles)
+            .or_else(|| scenes::find(&self.scene).map(|s| s.particle_count(self)))
+            .unwrap_or(0)
+    }
+
     /// The scene parameter `name`; scenes only ask for parameters they declare.
     pub fn param(&self, name: &str) -> f64 {
         self.params.get(name).copied().unwrap_or(f64::NAN)
@@ -945,17 +951,25 @@ pub fn apply_set(spec: &mut serde_json::Value, assignment: &str) -> Result<(), S
     Ok(())
 }
 
-/// Resolves a JSON specification after applying `--set key.path=value` overrides to it:
-/// what `spmhd run` does with a SPEC.json or `--scene`, and what tests use to build runs.
-pub fn resolve_with_sets(
+/// A JSON specification after applying `--set key.path=value` overrides to it: what
+/// `spmhd run` does with a SPEC.json or `--scene`.
+pub fn with_sets(
     mut spec: serde_json::Value,
     sets: &[impl AsRef<str>],
-    limits: &Limits,
-) -> Result<RunConfig, SpecError> {
+) -> Result<RunSpec, SpecError> {
     for assignment in sets {
         apply_set(&mut spec, assignment.as_ref())?;
     }
-    RunSpec::from_value(spec)?.resolve(limits)
+    RunSpec::from_value(spec)
+}
+
+/// [`with_sets`], resolved: what tests and benches use to build runs.
+pub fn resolve_with_sets(
+    spec: serde_json::Value,
+    sets: &[impl AsRef<str>],
+    limits: &Limits,
+) -> Result<RunConfig, SpecError> {
+    with_sets(spec, sets)?.resolve(limits)
 }
 
 #[cfg(test)]
