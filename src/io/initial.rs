@@ -63,6 +63,11 @@ pub struct IcFile {
     pub periodic: Option<[bool; 3]>,
 }
 
+/// The spellings of the specific internal energy's dataset, the contract's first.
+pub const ENERGIES: [&str; 2] = ["InternalEnergies", "InternalEnergy"];
+/// The spellings of the smoothing lengths' dataset, the contract's first.
+pub const LENGTHS: [&str; 2] = ["SmoothingLengths", "SmoothingLength"];
+
 /// Reads `path` as an initial-conditions file of at most `max_particles` particles.
 pub fn read_initial_conditions(path: &Path, max_particles: u64) -> Result<IcFile, IcFileError> {
     let read = || read_file(path, max_particles);
@@ -102,16 +107,10 @@ fn read_file(path: &Path, max_particles: u64) -> Result<IcFile, IcFileError> {
         ..IcFile::default()
     };
     let mut fields = Vec::new();
-    let mut open = |choices: &[&str], required: bool| -> Result<Option<Dataset>, IcFileError> {
+    // The dataset by the first of its spellings the file has, if any.
+    let mut open = |choices: &[&str]| -> Result<Option<Dataset>, IcFileError> {
         let Some(name) = choices.iter().find(|c| names.iter().any(|n| n == *c)) else {
-            return if required {
-                Err(err(
-                    format!("/PartType0/{}", choices[0]),
-                    "required dataset is missing",
-                ))
-            } else {
-                Ok(None)
-            };
+            return Ok(None);
         };
         let ds = group
             .dataset(name)
@@ -119,21 +118,25 @@ fn read_file(path: &Path, max_particles: u64) -> Result<IcFile, IcFileError> {
         fields.push(name.to_string());
         Ok(Some(Dataset::new(name, ds, n)?))
     };
-    let need = |d: Option<Dataset>| d.ok_or_else(|| err("/PartType0", "missing"));
-    out.coordinates = need(open(&["Coordinates"], true)?)?.vectors()?;
-    out.velocities = need(open(&["Velocities"], true)?)?.vectors()?;
-    out.masses = need(open(&["Masses"], true)?)?.scalars()?;
-    let energies = ["InternalEnergies", "InternalEnergy"];
-    out.internal_energies = need(open(&energies, true)?)?.scalars()?;
-    out.ids = need(open(&["ParticleIDs"], true)?)?.ids()?;
-    let lengths = ["SmoothingLengths", "SmoothingLength"];
-    out.smoothing_lengths = open(&lengths, false)?.map(|d| d.scalars()).transpose()?;
-    out.magnetic = open(&["MagneticFluxDensities"], false)?
+    let missing = |choices: &[&str]| {
+        err(
+            format!("/PartType0/{}", choices[0]),
+            "required dataset is missing",
+        )
+    };
+    let (c, v, m, ids) = (["Coordinates"], ["Velocities"], ["Masses"], ["ParticleIDs"]);
+    out.coordinates = open(&c)?.ok_or_else(|| missing(&c))?.vectors()?;
+    out.velocities = open(&v)?.ok_or_else(|| missing(&v))?.vectors()?;
+    out.masses = open(&m)?.ok_or_else(|| missing(&m))?.scalars()?;
+    out.internal_energies = open(&ENERGIES)?
+        .ok_or_else(|| missing(&ENERGIES))?
+        .scalars()?;
+    out.ids = open(&ids)?.ok_or_else(|| missing(&ids))?.ids()?;
+    out.smoothing_lengths = open(&LENGTHS)?.map(|d| d.scalars()).transpose()?;
+    out.magnetic = open(&["MagneticFluxDensities"])?
         .map(|d| d.vectors())
         .transpose()?;
-    out.boundary = open(&["IsBoundary"], false)?
-        .map(|d| d.flags())
-        .transpose()?;
+    out.boundary = open(&["IsBoundary"])?.map(|d| d.flags()).transpose()?;
     out.fields = fields;
     out.periodic = restart_periodic(&file);
     Ok(out)
@@ -296,10 +299,17 @@ impl Dataset {
         }
     }
 
-    fn scalars(self) -> Result<Vec<f64>, IcFileError> {
-        if self.width != 1 {
-            return Err(err(&self.place, "expected one value a particle"));
+    /// Refuses a dataset of more than one column.
+    fn one_column(&self) -> Result<(), IcFileError> {
+        if self.width == 1 {
+            Ok(())
+        } else {
+            Err(err(&self.place, "expected one value a particle"))
         }
+    }
+
+    fn scalars(self) -> Result<Vec<f64>, IcFileError> {
+        self.one_column()?;
         self.floats()
     }
 
@@ -352,17 +362,13 @@ impl Dataset {
     }
 
     fn ids(self) -> Result<Vec<u64>, IcFileError> {
-        if self.width != 1 {
-            return Err(err(&self.place, "expected one value a particle"));
-        }
+        self.one_column()?;
         self.ints()
     }
 
     /// 0 or 1 a particle.
     fn flags(self) -> Result<Vec<u8>, IcFileError> {
-        if self.width != 1 {
-            return Err(err(&self.place, "expected one value a particle"));
-        }
+        self.one_column()?;
         self.ints()?
             .into_iter()
             .map(|f| match f {
