@@ -58,10 +58,53 @@ fn resolve(spec: Value) -> RunConfig {
 /// `spec` resolved against the file at `ic`, as `spmhd run --ic` does.
 fn resolve_with_file(mut spec: Value, ic: &Path) -> Result<RunConfig, spmhd::spec::SpecError> {
     spec["initial_conditions"] = json!({"file": ic.display().to_string()});
+    resolve_found(spec, ic)
+}
+
+/// `spec` (its `initial_conditions` already naming a source) resolved against the file
+/// at `ic`, checked and hashed as the API or the command line finds it.
+fn resolve_found(spec: Value, ic: &Path) -> Result<RunConfig, spmhd::spec::SpecError> {
     let summary = spmhd::ic::inspect(ic, Limits::default().max_particles).expect("valid ICs");
     let sha256 = snapshot::sha256_file(ic).expect("hash").sha256;
     let found = FoundIc { summary, sha256 };
     RunSpec::from_value(spec)?.resolve_from(&Limits::default(), Some(&found))
+}
+
+/// Sod 1D run to t = 0.1 (job "short") and to t = 0.2 (the one-job run), and a branch
+/// of the first from its snapshot at t = 0.1 to 0.2, with `change` made to its spec: the
+/// one-job run's summary and folder, the snapshot branched from, the branch's summary
+/// and folder.
+struct Branched {
+    whole: Summary,
+    whole_dir: PathBuf,
+    from: PathBuf,
+    branch: Summary,
+    dir: PathBuf,
+}
+
+fn branch_sod(tmp: &Path, change: impl FnOnce(&mut Value)) -> Branched {
+    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
+    let mut short = base.clone();
+    short["t_end"] = json!(0.1);
+    let mut long = base.clone();
+    long["t_end"] = json!(0.2);
+    run(&resolve(short), &tmp.join("short"), None);
+    let whole_dir = tmp.join("long");
+    let whole = run(&resolve(long.clone()), &whole_dir, None);
+    let from = snapshots(&tmp.join("short")).pop().expect("t = 0.1");
+    // The service names the job; the file is what it resolves to.
+    long["initial_conditions"] = json!({"job": "short", "snapshot": 2});
+    change(&mut long);
+    let config = resolve_found(long, &from).expect("branch spec");
+    let dir = tmp.join("branch");
+    let branch = run(&config, &dir, Some(&from));
+    Branched {
+        whole,
+        whole_dir,
+        from,
+        branch,
+        dir,
+    }
 }
 
 fn run(config: &RunConfig, dir: &Path, ic: Option<&Path>) -> Summary {
@@ -259,25 +302,16 @@ dst.close()
 #[test]
 fn a_branch_with_a_longer_t_end_ends_where_one_run_does_bit_for_bit() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
-    let mut short = base.clone();
-    short["t_end"] = json!(0.1);
-    let mut long = base.clone();
-    long["t_end"] = json!(0.2);
-    run(&resolve(short), &tmp.path().join("short"), None);
-    let whole = run(&resolve(long.clone()), &tmp.path().join("long"), None);
-    let from = snapshots(&tmp.path().join("short")).pop().expect("t = 0.1");
-    // The service names the job; the file is what it resolves to.
+    let Branched {
+        whole,
+        whole_dir,
+        from,
+        branch,
+        dir,
+    } = branch_sod(tmp.path(), |_| {});
     let summary = spmhd::ic::inspect(&from, u64::MAX).expect("a valid IC file");
     assert_eq!(summary.time, 0.1);
-    let sha256 = snapshot::sha256_file(&from).expect("hash").sha256;
-    long["initial_conditions"] = json!({"job": "short", "snapshot": 2});
-    let config = RunSpec::from_value(long)
-        .and_then(|s| s.resolve_from(&Limits::default(), Some(&FoundIc { summary, sha256 })))
-        .expect("branch spec");
-    let dir = tmp.path().join("branch");
-    let branch = run(&config, &dir, Some(&from));
-    let (a, b) = (snapshots(&tmp.path().join("long")), snapshots(&dir));
+    let (a, b) = (snapshots(&whole_dir), snapshots(&dir));
     assert_eq!(b.len(), 3, "t = 0.1, 0.15, 0.2");
     let (first, from_cols) = (columns(&b[0]), columns(&from));
     for (c, d) in first.iter().zip(&from_cols) {
@@ -478,23 +512,9 @@ with h5py.File(sys.argv[1], "w") as f:
 #[test]
 fn a_branch_with_another_kernel_starts_afresh_at_the_snapshots_time() {
     let tmp = tempfile::tempdir().expect("tmp");
-    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05});
-    let mut short = base.clone();
-    short["t_end"] = json!(0.1);
-    let mut long = base.clone();
-    long["t_end"] = json!(0.2);
-    run(&resolve(short), &tmp.path().join("short"), None);
-    let whole = run(&resolve(long.clone()), &tmp.path().join("long"), None);
-    let from = snapshots(&tmp.path().join("short")).pop().expect("t = 0.1");
-    let summary = spmhd::ic::inspect(&from, u64::MAX).expect("a valid IC file");
-    let sha256 = snapshot::sha256_file(&from).expect("hash").sha256;
-    long["initial_conditions"] = json!({"job": "short", "snapshot": 2});
-    long["kernel"] = json!("m6");
-    let config = RunSpec::from_value(long)
-        .and_then(|s| s.resolve_from(&Limits::default(), Some(&FoundIc { summary, sha256 })))
-        .expect("branch spec");
-    let dir = tmp.path().join("branch");
-    let branch = run(&config, &dir, Some(&from));
+    let Branched {
+        whole, branch, dir, ..
+    } = branch_sod(tmp.path(), |spec| spec["kernel"] = json!("m6"));
     let times: Vec<f64> = snapshots(&dir)
         .iter()
         .map(|p| snapshot::read_snapshot(p).expect("read").header.time)
