@@ -1333,6 +1333,18 @@ async fn the_documented_specification_is_the_catalogue_scene_by_scene() {
             .filter_map(|p| p["name"].as_str())
             .collect();
         assert_eq!(documented, params, "{name}");
+        // Each parameter's description ends "(default X)" with the catalogue's default.
+        for p in scene["params"].as_array().expect("params") {
+            let key = p["name"].as_str().expect("name");
+            let doc = props["params"]["properties"][key]["description"]
+                .as_str()
+                .unwrap_or_default();
+            let stated = doc
+                .rsplit_once("(default ")
+                .and_then(|(_, rest)| rest.strip_suffix(')'))
+                .and_then(|v| v.parse::<f64>().ok());
+            assert_eq!(stated, p["default"].as_f64(), "{name}.{key}: {doc}");
+        }
         assert_eq!(props["params"]["additionalProperties"], false, "{name}");
         assert_eq!(
             props.get("mhd").is_some(),

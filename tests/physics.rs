@@ -304,6 +304,27 @@ fn sedov_3d_shock_radius_follows_the_similarity_solution() {
 }
 
 #[test]
+fn rayleigh_taylor_mode_grows_at_the_linear_rate_and_converges() {
+    let errors: Vec<f64> = [32, 64]
+        .iter()
+        .map(|r| {
+            let s = run(&config("rayleigh_taylor", &[&format!("resolution={r}")]));
+            let (e, rate) = (s.errors["growth_error"], s.errors["growth_rate"]);
+            println!(
+                "rayleigh_taylor res {r} t = 1: growth rate {rate:.4} against {:.4}, \
+                 error {e:.3e}, energy {:.2e}",
+                s.errors["reference_growth_rate"], s.conservation["energy"]
+            );
+            assert!(s.conservation["energy"] <= 1e-3, "{:?}", s.conservation);
+            e
+        })
+        .collect();
+    let (coarse, fine) = (errors[0], errors[1]);
+    assert!(fine <= 0.06, "growth rate error {fine} at resolution 64");
+    assert!(coarse / fine >= 3.0, "the error fell {:.2}x", coarse / fine);
+}
+
+#[test]
 fn gresho_vortex_conserves_momentum_and_in_open_space_angular_momentum() {
     let s = run(&config("gresho", &["resolution=32", "t_end=0.2"]));
     let open = run(&config(

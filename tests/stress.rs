@@ -240,6 +240,11 @@ fn kelvin_helmholtz_to_t_5_keeps_its_energy() {
 }
 
 #[test]
+fn rayleigh_taylor_to_t_10_keeps_its_energy_potential_included() {
+    long_run("rayleigh_taylor");
+}
+
+#[test]
 fn random_boxes_to_t_10_keep_their_energy() {
     long_run("random_box_2d");
     long_run("random_box_3d");

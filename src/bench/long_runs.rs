@@ -180,6 +180,13 @@ pub const LONG_RUNS: &[LongRun] = &[
         &["dim=3", "resolution=8", "t_end=10", "snapshot_interval=5"],
         &["dim=3", "resolution=16", "t_end=10", "snapshot_interval=5"],
     ),
+    // Ten times the linear phase: the mode overturns and mixes.
+    conserving(
+        "rayleigh_taylor",
+        "rayleigh_taylor",
+        &["resolution=32", "t_end=10", "snapshot_interval=5"],
+        &["resolution=64", "t_end=10", "snapshot_interval=5"],
+    ),
     // Ten orbits (t = 20 pi) at the mid-line.
     conserving(
         "keplerian_ring",

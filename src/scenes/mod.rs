@@ -73,6 +73,7 @@ mod magnetic;
 pub mod noh;
 pub mod orszag_tang;
 pub mod random_box;
+pub mod rayleigh_taylor;
 pub mod sedov;
 pub mod sod;
 pub mod sound_wave;
@@ -92,6 +93,7 @@ static SCENES: &[&dyn Scene] = &[
     &field_loop::FieldLoop,
     &orszag_tang::OrszagTang,
     &keplerian_ring::KeplerianRing,
+    &rayleigh_taylor::RayleighTaylor,
 ];
 
 /// The kernel of every scene that does not choose another: M4 at its default hfact.
