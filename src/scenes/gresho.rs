@@ -74,13 +74,10 @@ impl Scene for Gresho {
                 "must be 1 (periodic box) or 0 (open space)",
             ));
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "the vortex is balanced by an adiabatic pressure profile at uniform density",
-            ));
-        }
+        super::require_adiabatic(
+            config,
+            "the vortex is balanced by an adiabatic pressure profile at uniform density",
+        )?;
         Ok(())
     }
 

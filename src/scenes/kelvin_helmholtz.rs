@@ -125,13 +125,10 @@ impl Scene for KelvinHelmholtz {
                 format!("must lie in (0, 0.1], got {a}"),
             ));
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "the set-up is in pressure equilibrium with an adiabatic gas",
-            ));
-        }
+        super::require_adiabatic(
+            config,
+            "the set-up is in pressure equilibrium with an adiabatic gas",
+        )?;
         if config.resolution < 4 {
             return Err(SpecError::new(
                 "invalid_value",

@@ -142,13 +142,10 @@ impl Scene for KeplerianRing {
         if !(mach.is_finite() && mach >= 1.0) {
             return Err(SpecError::invalid("params.mach", "must be at least 1"));
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "keplerian_ring sets its sound speed through u; use an adiabatic eos",
-            ));
-        }
+        super::require_adiabatic(
+            config,
+            "keplerian_ring sets its sound speed through u; use an adiabatic eos",
+        )?;
         Ok(())
     }
     fn setup(&self, config: &RunConfig) -> InitialConditions {

@@ -109,6 +109,15 @@ pub(crate) fn gamma(config: &RunConfig) -> f64 {
     }
 }
 
+/// Refuses an isothermal run of a scene whose set-up or reference needs an adiabatic gas,
+/// saying `why`.
+pub(crate) fn require_adiabatic(config: &RunConfig, why: &str) -> Result<(), SpecError> {
+    match config.eos {
+        crate::spec::Eos::Isothermal { .. } => Err(SpecError::new("unsupported", "eos.type", why)),
+        crate::spec::Eos::Adiabatic { .. } => Ok(()),
+    }
+}
+
 /// The resolved default specification of `scene` in `dim` dimensions, for unit tests.
 #[cfg(test)]
 pub(crate) fn test_config(scene: &str, dim: u8) -> RunConfig {

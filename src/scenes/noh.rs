@@ -86,13 +86,7 @@ impl Scene for Noh {
                 "must be positive",
             ));
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "the Noh solution is adiabatic",
-            ));
-        }
+        super::require_adiabatic(config, "the Noh solution is adiabatic")?;
         if config.t_end > T_MAX {
             return Err(SpecError::new(
                 "invalid_value",

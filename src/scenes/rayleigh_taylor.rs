@@ -168,13 +168,10 @@ impl Scene for RayleighTaylor {
         if config.resolution < 8 {
             return Err(SpecError::invalid("resolution", "must be at least 8"));
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "the stratification is set through u; use an adiabatic eos",
-            ));
-        }
+        super::require_adiabatic(
+            config,
+            "the stratification is set through u; use an adiabatic eos",
+        )?;
         Ok(())
     }
     fn setup(&self, config: &RunConfig) -> InitialConditions {

@@ -96,13 +96,7 @@ impl Scene for SedovBlast {
                 ));
             }
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "a blast wave needs an adiabatic gas",
-            ));
-        }
+        super::require_adiabatic(config, "a blast wave needs an adiabatic gas")?;
         // The injection sphere must hold a particle: the nearest sits at sqrt(d)/2 dx from
         // the centre for even resolution and on it for odd.
         let nearest = if config.resolution.is_multiple_of(2) {

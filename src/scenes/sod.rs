@@ -94,13 +94,7 @@ impl Scene for Sod {
                 ));
             }
         }
-        if let Eos::Isothermal { .. } = config.eos {
-            return Err(SpecError::new(
-                "unsupported",
-                "eos.type",
-                "the Sod reference solution is adiabatic",
-            ));
-        }
+        super::require_adiabatic(config, "the Sod reference solution is adiabatic")?;
         let exact = exact_solution(config).map_err(|e| SpecError::invalid("params", e))?;
         let (slow, fast) = exact.extent();
         let t_max = FLUID_END / slow.abs().max(fast.abs());
