@@ -1,0 +1,175 @@
+//! Setting an engine up: from initial conditions (density and forces evaluated), or
+//! from a full saved state (nothing recomputed, so that a restart continues bit for bit).
+
+use std::marker::PhantomData;
+
+use super::{Engine, Params, Simulation};
+use crate::engine::block::Blocks;
+use crate::engine::density::DensityState;
+use crate::engine::eos::Eos;
+use crate::engine::forces::{hydro::ForceIn, ForceOut};
+use crate::engine::kernel::Kernel;
+use crate::engine::magnetic::MagneticState;
+use crate::engine::neighbours::{Lists, Reuse, Tree};
+use crate::engine::order::Permutation;
+use crate::engine::pool::Pool;
+use crate::engine::space::Space;
+use crate::engine::state::{Clock, InitialConditions};
+use crate::engine::switches;
+use crate::engine::vec::truncate;
+use crate::engine::EngineError;
+
+impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
+    /// Sets up from initial conditions at time `t0` and evaluates density and forces.
+    pub fn new(
+        params: Params,
+        eos: Eos,
+        ic: InitialConditions,
+        t0: f64,
+    ) -> Result<Self, EngineError> {
+        let mut e = Self::from_state(
+            params,
+            eos,
+            &ic,
+            Clock {
+                t: t0,
+                step: 0,
+                dt_next: 0.0,
+            },
+        )?;
+        let alpha0 = switches::initial_alpha(&params.switch);
+        e.alpha.iter_mut().for_each(|a| *a = alpha0);
+        if params.sort_every > 0 {
+            e.sort_in_memory();
+        }
+        e.evaluate(|_| 0.0, false)?;
+        e.clock.dt_next = e.timestep();
+        if params.block {
+            let mut blocks = Blocks::new(vec![0.0; e.len()]);
+            e.assign_steps(&mut blocks)?;
+            e.blocks = Some(blocks);
+        }
+        Ok(e)
+    }
+
+    /// Continues from a full state (a snapshot's): nothing is recomputed, so the next
+    /// step is the one the original run took.
+    pub fn restore(
+        params: Params,
+        eos: Eos,
+        ic: InitialConditions,
+        clock: Clock,
+    ) -> Result<Self, EngineError> {
+        let p = &ic.particles;
+        let n = p.len();
+        let all_n = |lens: &[usize]| lens.iter().all(|&l| l == n);
+        let complete = all_n(&[
+            p.a.len(),
+            p.du_dt.len(),
+            p.div_v.len(),
+            p.alpha.len(),
+            p.rho.len(),
+        ]);
+        let mhd_complete = all_n(&[
+            p.b.len(),
+            p.psi.len(),
+            p.db_dt.len(),
+            p.dpsi_dt.len(),
+            p.alpha_b.len(),
+        ]);
+        let block_complete = !params.block || (p.dt.len() == n && p.omega.len() == n);
+        if !complete || (MHD && !mhd_complete) || !block_complete {
+            return Err(EngineError {
+                step: clock.step,
+                particle: None,
+                message:
+                    "restart state is incomplete (accelerations, rates, alpha or timesteps missing)"
+                        .into(),
+            });
+        }
+        let mut e = Self::from_state(params, eos, &ic, clock)?;
+        e.alpha.copy_from_slice(&p.alpha);
+        for i in 0..n {
+            e.acc[i] = truncate(&p.a[i]);
+            e.fout[i].du_dt = p.du_dt[i];
+            e.dens[i].rho = p.rho[i];
+            e.dens[i].h = p.h[i];
+            e.dens[i].div_v = p.div_v[i];
+        }
+        // Global steps recompute Omega before using it; kept, the state reads as saved.
+        if p.omega.len() == n {
+            for i in 0..n {
+                e.dens[i].omega = p.omega[i];
+            }
+        }
+        if params.block {
+            // Inactive particles are predicted from these until next updated (block
+            // runs are hydro only, so the acceleration is all the force pass's).
+            for i in 0..n {
+                e.fout[i].a = e.acc[i];
+            }
+            e.blocks = Some(Blocks::new(p.dt.clone()));
+        }
+        Ok(e)
+    }
+
+    fn from_state(
+        params: Params,
+        eos: Eos,
+        ic: &InitialConditions,
+        clock: Clock,
+    ) -> Result<Self, EngineError> {
+        let p = &ic.particles;
+        let n = p.len();
+        let mag = if MHD {
+            MagneticState::from_state::<D>(p, params.resistivity).ok_or_else(|| EngineError {
+                step: clock.step,
+                particle: None,
+                message: "an MHD run needs a magnetic field for every particle".into(),
+            })?
+        } else {
+            MagneticState::default()
+        };
+        let space = Space::from_domain(&ic.domain);
+        let mut x: Vec<[f64; D]> = p.x.iter().map(truncate).collect();
+        x.iter_mut().for_each(|xi| space.wrap(xi));
+        let v: Vec<[f64; D]> = p.v.iter().map(truncate).collect();
+        Ok(Engine {
+            params,
+            eos,
+            space,
+            id: p.id.clone(),
+            fixed: p.fixed.clone(),
+            m: p.m.clone(),
+            v_half: v.clone(),
+            x,
+            v,
+            u: p.u.clone(),
+            u_half: p.u.clone(),
+            rho_start: vec![0.0; n],
+            h: p.h.clone(),
+            alpha: vec![0.0; n],
+            acc: vec![[0.0; D]; n],
+            dens: vec![DensityState::default(); n],
+            fin: vec![ForceIn::default(); n],
+            fout: vec![ForceOut::default(); n],
+            tree: Tree::default(),
+            tree_stale: true,
+            lists: Lists::default(),
+            near: Pool::default(),
+            gather: Pool::default(),
+            reuse: Reuse::default(),
+            sort: Permutation::default(),
+            mag,
+            active: vec![true; n],
+            blocks: None,
+            dt_own: if params.block {
+                vec![0.0; n]
+            } else {
+                Vec::new()
+            },
+            clock,
+            _kernel: PhantomData,
+        })
+    }
+}
