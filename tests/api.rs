@@ -1382,6 +1382,7 @@ fn ic_file(spoil: impl FnOnce(&mut SnapshotHeader, &mut Vec<Column>)) -> Vec<u8>
         origin: [0.0; 3],
         scene: "test".into(),
         step: 0,
+        periodic: true,
         specification: String::new(),
         code_name: "test".into(),
         code_version: String::new(),

@@ -134,3 +134,48 @@ pub fn from_columns(cols: &[Column], n: usize) -> Result<ParticleState, String> 
         du_dt: f64s("InternalEnergyRates", 1)?,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::snapshot::DATASET_UNITS;
+
+    /// Every dataset a snapshot can hold has its units in the file, for swiftsimio and
+    /// pynbody (swiftsimio reads no dataset without them).
+    #[test]
+    fn every_dataset_has_its_units() {
+        let one = |n: usize| vec![1.0; n];
+        let s = ParticleState {
+            id: vec![1],
+            x: vec![[0.0; 3]],
+            v: vec![[0.0; 3]],
+            m: one(1),
+            h: one(1),
+            u: one(1),
+            fixed: vec![true],
+            alpha: one(1),
+            rho: one(1),
+            pressure: one(1),
+            omega: one(1),
+            div_v: one(1),
+            a: vec![[0.0; 3]],
+            du_dt: one(1),
+            dt: one(1),
+            b: vec![[0.0; 3]],
+            psi: one(1),
+            db_dt: vec![[0.0; 3]],
+            dpsi_dt: one(1),
+            div_b: one(1),
+            alpha_b: one(1),
+        };
+        let columns = to_columns(&s);
+        assert_eq!(columns.len(), 21);
+        for c in &columns {
+            assert!(
+                DATASET_UNITS.iter().any(|(name, ..)| *name == c.name),
+                "{} has no units",
+                c.name
+            );
+        }
+    }
+}

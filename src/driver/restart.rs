@@ -84,10 +84,11 @@ pub fn to_snapshot(config: &RunConfig, scene: &dyn Scene, run: &Progress) -> Sna
             time: clock.t,
             dimension: config.dim as i32,
             num_part: state.len() as u64,
-            box_size: run.domain.size(),
+            box_size: box_size(config.dim, &run.domain, &state.x),
             origin: run.origin,
             scene: scene.name().to_string(),
             step: clock.step,
+            periodic: (0..config.dim as usize).all(|k| run.domain.periodic[k]),
             specification: serde_json::to_string(config).unwrap_or_default(),
             code_name: crate::CODE_NAME.to_string(),
             code_version: crate::CODE_VERSION.to_string(),
@@ -96,6 +97,26 @@ pub fn to_snapshot(config: &RunConfig, scene: &dyn Scene, run: &Progress) -> Sna
         },
         columns: layout::to_columns(&state),
     }
+}
+
+/// `/Header` `BoxSize`: readers (yt) keep only the particles in [0, BoxSize). Along
+/// periodic axes that is the period; along open axes the domain, which the snapshots'
+/// frame starts at 0 (`start::to_file_frame`), stretched to hold any particle that moved
+/// past its end; along the axes a run below 3D lacks, 1, the unit thickness of the slab
+/// (or rod) it stands for, in which every particle sits at 0.
+fn box_size(dim: u8, domain: &Domain, x: &[[f64; 3]]) -> [f64; 3] {
+    let size = domain.size();
+    std::array::from_fn(|k| {
+        if k >= dim as usize {
+            1.0
+        } else if domain.periodic[k] {
+            size[k]
+        } else {
+            x.iter()
+                .map(|x| x[k].next_up())
+                .fold(size[k], f64::max)
+        }
+    })
 }
 
 fn scalar(r: &BTreeMap<String, f64>, name: &str) -> Result<f64, RunError> {

@@ -2,16 +2,21 @@
 //!
 //! # Layout
 //! - `/Header`: `Time`, `Dimension`, `NumPart_Total`, `NumPart_ThisFile`,
-//!   `NumFilesPerSnapshot`, `BoxSize`, `Scene`, `Step`, plus the GADGET/SWIFT fields that
-//!   readers of those codes expect (`MassTable`, `Redshift`, ...).
-//! - `/Units`, `/InternalCodeUnits`: SWIFT's five cgs factors, all 1 (code units).
-//! - `/Parameters` `Specification` (JSON); `/Code` `Code`, `Version`, `GitRevision`;
-//!   `/Restart`: one f64 attribute per restart scalar.
+//!   `NumFilesPerSnapshot`, `BoxSize`, `Origin`, `Scene`, `Step`, plus the GADGET/SWIFT
+//!   fields that readers of those codes expect (`MassTable`, `Redshift`, ..., and `Code`
+//!   = "SWIFT", the format's name, by which yt tells a SWIFT file).
+//! - `/Units`, `/InternalCodeUnits`: SWIFT's five cgs factors ([`UNITS`]).
+//! - `/Parameters` `Specification` (JSON) and `InitialConditions:periodic`; `/Code`
+//!   `Code`, `Version`, `GitRevision` (what wrote the file); `/Restart`: one f64
+//!   attribute per restart scalar.
+//! - `/Policy`, `/Cosmology`, `/HydroScheme`, `/SubgridScheme`: the groups by which yt and
+//!   pynbody tell a SWIFT snapshot, saying that the run is not cosmological.
 //! - `/PartType0/<column>`: f64 `(N,)` or `(N, w)`, u64 `(N,)`, u8 `(N,)`; chunked,
-//!   shuffled and deflated.
+//!   shuffled and deflated; each column that [`DATASET_UNITS`] names carries SWIFT's unit
+//!   exponents and a `Description`.
 //!
 //! Depends on `hdf5-pure` (pure Rust, no C library), `sha2`; knows column names only as
-//! strings, never what a particle is.
+//! strings (and their units, for the readers), never what a particle is.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs;
@@ -35,6 +40,10 @@ pub struct SnapshotHeader {
     pub origin: [f64; 3],
     pub scene: String,
     pub step: u64,
+    /// Whether every axis of the run is periodic (`/Parameters`
+    /// `InitialConditions:periodic`, SWIFT's one flag for all axes; false when a file
+    /// has none).
+    pub periodic: bool,
     /// The resolved run specification, as JSON (`/Parameters` attribute `Specification`).
     pub specification: String,
     /// `/Code`: name, version, git revision.
@@ -98,15 +107,47 @@ const CHUNK_ROWS: u64 = 1 << 15;
 /// the CPU, and snapshot writes sit on the run's critical path.
 const DEFLATE_LEVEL: u32 = 4;
 
-/// Names of the unit attributes as SWIFT writes them in `/Units` and `/InternalCodeUnits`.
-/// spmhd works in code units, so every factor is 1: readers that convert to cgs (swiftsimio,
-/// yt) then leave the values as they are.
-const UNIT_ATTRIBUTES: [&str; 5] = [
-    "Unit mass in cgs (U_M)",
-    "Unit length in cgs (U_L)",
-    "Unit time in cgs (U_t)",
-    "Unit current in cgs (U_I)",
-    "Unit temperature in cgs (U_T)",
+/// The unit system, as SWIFT's factors in cgs (`/Units` and `/InternalCodeUnits`, SWIFT's
+/// names). spmhd computes in code units; the files read them as 1 g, 1 cm, 1 s and 1 K, so
+/// that swiftsimio, yt and pynbody report every value as it is stored, in cgs. The unit of
+/// current is the one that makes mu0 = 1, as the MHD equations are written: mu0 =
+/// 4 pi 1e-7 N/A^2 = 4 pi 1e-2 g cm s^-2 A^-2, so U_I = (4 pi 1e-2)^(-1/2) A, and a unit of
+/// B is U_M / (U_t^2 U_I) = sqrt(4 pi) G (Heaviside-Lorentz, as Phantom's B).
+pub const UNITS: [(&str, f64); 5] = [
+    ("Unit mass in cgs (U_M)", 1.0),
+    ("Unit length in cgs (U_L)", 1.0),
+    ("Unit time in cgs (U_t)", 1.0),
+    ("Unit current in cgs (U_I)", 2.820_947_917_738_781_3),
+    ("Unit temperature in cgs (U_T)", 1.0),
+];
+
+/// The dimensions of each dataset spmhd writes, as powers of mass, length, time and
+/// current (temperature never appears), with a description: SWIFT's per-dataset
+/// attributes `U_M exponent` ... `U_T exponent`, from which swiftsimio and pynbody take a
+/// field's units (swiftsimio reads no field without them). Runs below 3D are slabs of
+/// unit thickness along the missing axes, so every field has its 3D dimensions.
+pub const DATASET_UNITS: &[(&str, [i8; 4], &str)] = &[
+    ("Coordinates", [0, 1, 0, 0], "Positions; scene coordinates are these plus /Header Origin"),
+    ("Velocities", [0, 1, -1, 0], "Velocities"),
+    ("Masses", [1, 0, 0, 0], "Masses"),
+    ("SmoothingLengths", [0, 1, 0, 0], "Smoothing lengths h = hfact (m/rho)^(1/d)"),
+    ("Densities", [1, -3, 0, 0], "Densities (SPH sums)"),
+    ("InternalEnergies", [0, 2, -2, 0], "Specific internal energies"),
+    ("Pressures", [1, -1, -2, 0], "Pressures"),
+    ("ParticleIDs", [0, 0, 0, 0], "Unique particle identifiers"),
+    ("ViscosityParameters", [0, 0, 0, 0], "Artificial viscosity parameters alpha"),
+    ("Accelerations", [0, 1, -2, 0], "Accelerations"),
+    ("InternalEnergyRates", [0, 2, -3, 0], "Rates of change of the specific internal energy"),
+    ("VelocityDivergences", [0, 0, -1, 0], "Velocity divergences"),
+    ("GradHTerms", [0, 0, 0, 0], "The grad-h correction factors Omega"),
+    ("TimeSteps", [0, 0, 1, 0], "Individual time steps"),
+    ("IsBoundary", [0, 0, 0, 0], "1 for the particles held fixed as walls"),
+    ("MagneticFluxDensities", [1, 0, -2, -1], "Magnetic flux densities B"),
+    ("DivergenceCleaningScalars", [1, 0, -2, -1], "Divergence cleaning scalars psi / c_h"),
+    ("MagneticFluxDensityRates", [1, 0, -3, -1], "Rates of change of B"),
+    ("DivergenceCleaningRates", [1, 0, -3, -1], "Rates of change of psi / c_h"),
+    ("MagneticDivergences", [1, -1, -2, -1], "Divergences of B"),
+    ("ResistivityParameters", [0, 0, 0, 0], "Artificial resistivity parameters alpha_B"),
 ];
 
 /// The GADGET/SWIFT particle-type slots: gas is type 0, the only one spmhd writes.
@@ -244,7 +285,9 @@ fn build_file(snap: &Snapshot) -> FileBuilder {
     add_units(&mut fb, "InternalCodeUnits");
     add_attr_group(&mut fb, "Parameters", |g| {
         g.set_attr("Specification", AttrValue::String(h.specification.clone()));
+        g.set_attr(PERIODIC, AttrValue::I32(i32::from(h.periodic)));
     });
+    add_swift_groups(&mut fb);
     add_attr_group(&mut fb, "Code", |g| {
         g.set_attr("Code", AttrValue::String(h.code_name.clone()));
         g.set_attr("Version", AttrValue::String(h.code_version.clone()));
@@ -261,6 +304,10 @@ fn build_file(snap: &Snapshot) -> FileBuilder {
 
 /// `/Header`. Numeric scalars are one-element arrays because that is how SWIFT writes
 /// them and swiftsimio reads them (`header["Time"][0]`); h5py users get `attrs["Time"][0]`.
+/// (yt's SWIFT frontend takes `float()` of them, which numpy 2.4 refuses for arrays: no
+/// one layout serves both, and SWIFT's own is the one swiftsimio needs.)
+/// `Code` is "SWIFT", the name of the format, by which yt tells a SWIFT snapshot (it
+/// compares the fixed-length bytes); what wrote the file is `/Code`.
 /// `Redshift`, `Scale-factor`, `MassTable`, `Flag_Entropy_ICs` and
 /// `NumPart_Total_HighWord` are not in the contract: they are the GADGET/SWIFT fields a
 /// non-cosmological run still carries, so that readers written for those codes find them.
@@ -281,6 +328,7 @@ fn add_header(fb: &mut FileBuilder, h: &SnapshotHeader) {
         g.set_attr("Origin", AttrValue::F64Array(h.origin.to_vec()));
         g.set_attr("Scene", AttrValue::String(h.scene.clone()));
         g.set_attr("Step", AttrValue::U64Array(vec![h.step]));
+        g.set_attr("Code", AttrValue::AsciiString("SWIFT".into()));
         g.set_attr("MassTable", AttrValue::F64Array(vec![0.0; PARTICLE_TYPES]));
         g.set_attr(
             "Flag_Entropy_ICs",
@@ -291,10 +339,30 @@ fn add_header(fb: &mut FileBuilder, h: &SnapshotHeader) {
     });
 }
 
+/// `/Parameters` attribute of SWIFT's periodic flag, which yt reads for every axis.
+const PERIODIC: &str = "InitialConditions:periodic";
+
+/// The groups by which yt (`Policy`, `HydroScheme`, `SubgridScheme`) and pynbody
+/// (`Policy`, `Cosmology`) tell a SWIFT snapshot from a GADGET one, saying that the run is
+/// not cosmological (scale factor 1, no comoving units). Scalars: yt converts them with
+/// `int()`, which numpy refuses for arrays, and pynbody takes either.
+fn add_swift_groups(fb: &mut FileBuilder) {
+    add_attr_group(fb, "Policy", |g| {
+        g.set_attr("cosmological integration", AttrValue::I32(0));
+    });
+    add_attr_group(fb, "Cosmology", |g| {
+        g.set_attr("Cosmological run", AttrValue::I32(0));
+    });
+    add_attr_group(fb, "HydroScheme", |g| {
+        g.set_attr("Scheme", AttrValue::String("SPMHD (spmhd)".into()));
+    });
+    add_attr_group(fb, "SubgridScheme", |_| {});
+}
+
 fn add_units(fb: &mut FileBuilder, group: &str) {
     add_attr_group(fb, group, |g| {
-        for name in UNIT_ATTRIBUTES {
-            g.set_attr(name, AttrValue::F64Array(vec![1.0]));
+        for (name, cgs) in UNITS {
+            g.set_attr(name, AttrValue::F64Array(vec![cgs]));
         }
     });
 }
@@ -334,6 +402,19 @@ fn add_particles(fb: &mut FileBuilder, rows: u64, columns: &[Column]) {
             }
         }
         ds.with_shuffle().with_deflate(DEFLATE_LEVEL);
+        if let Some((_, [m, l, t, i], description)) =
+            DATASET_UNITS.iter().find(|(name, ..)| *name == column.name)
+        {
+            for (unit, exponent) in [("U_M", m), ("U_L", l), ("U_t", t), ("U_I", i)] {
+                ds.set_attr(
+                    &format!("{unit} exponent"),
+                    AttrValue::F64Array(vec![f64::from(*exponent)]),
+                );
+            }
+            ds.set_attr("U_T exponent", AttrValue::F64Array(vec![0.0]));
+            ds.set_attr("a-scale exponent", AttrValue::F64Array(vec![0.0]));
+            ds.set_attr("Description", AttrValue::String((*description).into()));
+        }
     }
     fb.add_group(group.finish());
 }
@@ -402,6 +483,11 @@ fn read_header(path: &Path, file: &hdf5_pure::File) -> Result<SnapshotHeader, Io
         },
         scene: header.string("Scene")?,
         step: header.u64("Step")?,
+        // Absent from snapshots written before the SWIFT readers' metadata.
+        periodic: match parameters.map.contains_key(PERIODIC) {
+            true => parameters.i32(PERIODIC)? != 0,
+            false => false,
+        },
         specification: parameters.string("Specification")?,
         code_name: code.string("Code")?,
         code_version: code.string("Version")?,
@@ -620,6 +706,7 @@ mod tests {
             origin: [-0.5, 0.0, 0.25],
             scene: "sod".into(),
             step: 42,
+            periodic: false,
             specification: r#"{"scene":"sod","dim":3}"#.into(),
             code_name: "spmhd".into(),
             code_version: "0.1.0".into(),
@@ -700,6 +787,46 @@ mod tests {
         let back = read_snapshot(&path).unwrap();
         assert_bitwise_equal(&snap, &back);
         assert_eq!(written.bytes, fs::metadata(&path).unwrap().len());
+    }
+
+    /// What swiftsimio, yt and pynbody look for beyond the contract (their readers are
+    /// run on real snapshots by `tests/readers.rs`): the format's name, the groups that
+    /// say "SWIFT, not cosmological", the periodic flag and each dataset's units.
+    #[test]
+    fn the_swift_readers_metadata_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("snapshot_0000.h5");
+        let mut snap = random_snapshot(10, 2);
+        snap.header.periodic = true;
+        write_snapshot(&path, &snap).unwrap();
+        assert!(read_snapshot(&path).unwrap().header.periodic);
+        let file = hdf5_pure::File::open(&path).unwrap();
+        let attrs = |group: &str| file.group(group).unwrap().attrs().unwrap();
+        assert_eq!(attrs("Header")["Code"].as_str(), Some("SWIFT"));
+        assert_eq!(attrs("Code")["Code"].as_str(), Some("spmhd"));
+        assert_eq!(attrs("Policy")["cosmological integration"].as_i64(), Some(0));
+        assert_eq!(attrs("Cosmology")["Cosmological run"].as_i64(), Some(0));
+        assert_eq!(attrs("Parameters")[PERIODIC].as_i64(), Some(1));
+        for group in ["HydroScheme", "SubgridScheme"] {
+            assert!(file.group(group).is_ok(), "{group}");
+        }
+        for group in ["Units", "InternalCodeUnits"] {
+            let units = attrs(group);
+            let cgs = |name: &str| units[name].to_f64s().unwrap()[0];
+            // mu0 = 4 pi 1e-2 g cm s^-2 A^-2 is 1 in code units.
+            let mu0 = 4.0 * std::f64::consts::PI * 1e-2 * cgs("Unit current in cgs (U_I)").powi(2)
+                / (cgs("Unit mass in cgs (U_M)") * cgs("Unit length in cgs (U_L)")
+                    / cgs("Unit time in cgs (U_t)").powi(2));
+            assert!((mu0 - 1.0).abs() < 1e-15, "{group}: mu0 = {mu0}");
+        }
+        let exponents = |name: &str| {
+            let a = file.dataset(&format!("PartType0/{name}")).unwrap().attrs().unwrap();
+            ["U_M", "U_L", "U_t", "U_I", "U_T", "a-scale"]
+                .map(|u| a[&format!("{u} exponent")].to_f64s().unwrap()[0])
+        };
+        assert_eq!(exponents("Densities"), [1.0, -3.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(exponents("Coordinates"), [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(exponents("ParticleIDs"), [0.0; 6]);
     }
 
     #[test]
