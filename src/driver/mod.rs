@@ -232,7 +232,7 @@ pub fn scene_start(
 ) -> Result<(engine::state::InitialConditions, [f64; 3]), RunError> {
     let scene = scenes::find(&config.scene)
         .ok_or_else(|| RunError::Setup(format!("unknown scene '{}'", config.scene)))?;
-    Ok(start::to_file_frame(scene.setup(config)))
+    Ok(start::scene_setup(config, scene))
 }
 
 /// The errors of `state` (a snapshot's, in the file's frame) against `config`'s scene's

@@ -1,9 +1,9 @@
 //! Where a fresh run's particles come from: its scene's set-up, moved into the frame of
 //! the snapshots, or an initial-conditions file placed in the run's folder.
 //!
-//! Snapshots follow SWIFT: along periodic axes the coordinates lie in [0, BoxSize), and
-//! `/Header` `Origin` says where the scene's own coordinates start (scene = file +
-//! origin). The engine runs in the file's frame, so that a snapshot is the run's state
+//! Snapshots follow SWIFT: the coordinates lie in [0, BoxSize) (along periodic axes, and
+//! along a scene's open axes where no point mass pins the frame), and `/Header` `Origin`
+//! says where the scene's own coordinates start (scene = file + origin). The engine runs in the file's frame, so that a snapshot is the run's state
 //! bit for bit and any snapshot is valid initial conditions; the scene's errors are
 //! measured back in its own frame.
 
@@ -47,7 +47,7 @@ pub fn verify(config: &RunConfig, dir: &Path) -> Result<(), RunError> {
 
 pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh, RunError> {
     if config.initial_conditions.is_none() {
-        let (ic, origin) = to_file_frame(scene.setup(config));
+        let (ic, origin) = scene_setup(config, scene);
         return Ok(Fresh {
             ic,
             origin,
@@ -67,11 +67,24 @@ pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh,
     Ok(Fresh { ic, origin, t0 })
 }
 
-/// A scene's set-up moved by -lo along its periodic axes (into [0, size)), and the
-/// origin that moves it back. Open axes keep their coordinates.
-pub(super) fn to_file_frame(mut ic: InitialConditions) -> (InitialConditions, [f64; 3]) {
+/// `scene`'s set-up for `config` in the snapshots' frame, and the origin of its own.
+pub(super) fn scene_setup(config: &RunConfig, scene: &dyn Scene) -> (InitialConditions, [f64; 3]) {
+    let point_mass = config.external.as_ref().is_some_and(|e| e.point_mass.is_some());
+    to_file_frame(scene.setup(config), point_mass)
+}
+
+/// A scene's set-up moved by -lo (into [0, size)), and the origin that moves it back.
+/// Periodic axes always; open axes too (the walled tubes' x), so that readers which keep
+/// only the particles in [0, BoxSize) (yt) keep them all, except in a run with a point
+/// mass, whose position the specification gives in the scene's frame: there open axes keep
+/// their coordinates.
+fn to_file_frame(
+    mut ic: InitialConditions,
+    keep_open: bool,
+) -> (InitialConditions, [f64; 3]) {
     let d = ic.domain;
-    let origin: [f64; 3] = std::array::from_fn(|k| if d.periodic[k] { d.lo[k] } else { 0.0 });
+    let moved = |k: usize| d.periodic[k] || !keep_open;
+    let origin: [f64; 3] = std::array::from_fn(|k| if moved(k) { d.lo[k] } else { 0.0 });
     if origin == [0.0; 3] {
         return (ic, origin);
     }
@@ -81,7 +94,7 @@ pub(super) fn to_file_frame(mut ic: InitialConditions) -> (InitialConditions, [f
             if origin[k] != 0.0 {
                 x[k] -= origin[k];
                 // x just below hi can round up to the period itself.
-                if x[k] >= size[k] {
+                if d.periodic[k] && x[k] >= size[k] {
                     x[k] -= size[k];
                 }
             }
