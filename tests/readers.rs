@@ -1,0 +1,167 @@
+//! swiftsimio, yt (its SWIFT frontend) and pynbody (its SWIFT reader) open spmhd
+//! snapshots as written: a 3D Sod tube (open along x, periodic along y and z) and a 2D
+//! MHD Orszag-Tang vortex, each made by `spmhd run`.
+//!
+//! Runs `tests/readers/check_readers.py` with `$SPMHD_PYTHON` (default `python3`), once
+//! for both files (importing yt and swiftsimio takes seconds). Where the readers are not
+//! importable the Python part is skipped with a note, except under `CI`, which must have
+//! them (`.ci/run` installs them). Set `SPMHD_READERS_KEEP=DIR` to keep the snapshots and
+//! the pictures for a look by hand.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use spmhd::io::snapshot::{self, ColumnData};
+
+fn python() -> String {
+    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+/// Whether the readers can be used; panics under CI when they cannot.
+fn readers_available(python: &str) -> bool {
+    let probe = Command::new(python)
+        .args(["-c", "import h5py, numpy, swiftsimio, yt, pynbody"])
+        .output();
+    let ok = matches!(&probe, Ok(out) if out.status.success());
+    if !ok {
+        let why = match probe {
+            // The last line of a traceback says what is missing.
+            Ok(out) => String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+                .to_string(),
+            Err(err) => err.to_string(),
+        };
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI must have swiftsimio, yt and pynbody for {python}: {why}"
+        );
+        eprintln!("note: skipping the readers' checks, {python} cannot import them: {why}");
+    }
+    ok
+}
+
+/// `spmhd run` of `scene` with `sets`, into `dir`; the path of its last snapshot.
+fn run_scene(dir: &Path, scene: &str, sets: &[&str]) -> PathBuf {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_spmhd"));
+    cmd.args(["run", "--scene", scene, "--out"]).arg(dir);
+    for set in sets {
+        cmd.args(["--set", set]);
+    }
+    let out = cmd.output().expect("run spmhd");
+    assert!(
+        out.status.success(),
+        "spmhd run --scene {scene} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_, last) = spmhd::io::folder::list_complete_snapshots(dir)
+        .expect("list snapshots")
+        .pop()
+        .expect("a snapshot");
+    last
+}
+
+/// What any reader that keeps only [0, BoxSize) needs: every coordinate inside the box,
+/// along open axes too. Returns the header's particle count and `Origin`.
+fn check_frame(path: &Path) -> (u64, [f64; 3]) {
+    let snap = snapshot::read_snapshot(path).expect("read");
+    let h = &snap.header;
+    let Some(ColumnData::F64 { values, .. }) = snap
+        .columns
+        .iter()
+        .find(|c| c.name == "Coordinates")
+        .map(|c| &c.data)
+    else {
+        panic!("no coordinates");
+    };
+    for x in values.chunks_exact(3) {
+        for k in 0..3 {
+            assert!(
+                (0.0..h.box_size[k]).contains(&x[k]),
+                "{}: axis {k}: {} outside [0, {})",
+                path.display(),
+                x[k],
+                h.box_size[k]
+            );
+        }
+    }
+    (h.num_part, h.origin)
+}
+
+#[test]
+fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sod = run_scene(
+        &tmp.path().join("sod"),
+        "sod",
+        &["dim=3", "resolution=16", "t_end=0.02", "snapshot_interval=0.02"],
+    );
+    let vortex = run_scene(
+        &tmp.path().join("orszag_tang"),
+        "orszag_tang",
+        &["resolution=32", "t_end=0.01", "snapshot_interval=0.01"],
+    );
+    // Sod's open x was moved to start at its left wall, beyond x = -0.5 in the scene's
+    // frame; the vortex's box is [0, 1)^2 already.
+    let (n_sod, origin) = check_frame(&sod);
+    assert!(origin[0] < -0.5 && origin[1..] == [0.0; 2], "Sod's origin {origin:?}");
+    let (n_vortex, origin) = check_frame(&vortex);
+    assert_eq!(origin, [0.0; 3]);
+
+    let python = python();
+    if !readers_available(&python) {
+        return;
+    }
+    let pictures = tmp.path().join("pictures");
+    std::fs::create_dir_all(&pictures).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/readers/check_readers.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg(&pictures)
+        .arg(&sod)
+        .arg(&vortex)
+        .output()
+        .expect("run the readers' check");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if let Some(keep) = std::env::var_os("SPMHD_READERS_KEEP") {
+        let keep = Path::new(&keep);
+        std::fs::copy(&sod, keep.join("sod_3d.h5")).unwrap();
+        std::fs::copy(&vortex, keep.join("orszag_tang_2d.h5")).unwrap();
+        for entry in std::fs::read_dir(&pictures).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), keep.join(entry.file_name())).unwrap();
+        }
+    }
+    assert!(
+        out.status.success(),
+        "the readers' check failed ({}):\n{}\n{stdout}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_str(&stdout).expect("the check prints JSON");
+    let of = |path: &Path| &report[path.to_str().unwrap()];
+
+    let s = of(&sod);
+    for reader in ["swiftsimio", "yt", "pynbody"] {
+        assert_eq!(s[reader]["count"], n_sod, "{reader} on 3D Sod");
+        let png = s[reader]["slice"]["png"].as_str().expect("a slice");
+        assert!(std::fs::metadata(png).unwrap().len() > 1000, "{png}");
+    }
+    assert_eq!(s["swiftsimio"]["density_units"], "g/cm**3");
+    assert_eq!(s["pynbody"]["density_units"], "g cm**-3");
+    // yt keeps code units, which the file makes 1 g and 1 cm (checked in the script).
+    assert_eq!(s["yt"]["density_units"], "code_mass/code_length**3");
+
+    let v = of(&vortex);
+    assert_eq!(v["swiftsimio"]["count"], n_vortex);
+    assert_eq!(v["yt"]["count"], n_vortex);
+    assert!(v["swiftsimio"]["b_units"].as_str().unwrap().contains("A"));
+    assert!(v["swiftsimio"]["projection"]["png"].is_string());
+    assert!(v["yt"]["slice"]["png"].is_string());
+    // The readers' own limits on 2D files (see the script): pinned, so that a release
+    // that lifts them shows here.
+    assert_eq!(v["yt"]["needs_force_periodicity"], true);
+    assert!(v["pynbody"]["unsupported"].is_string());
+}
