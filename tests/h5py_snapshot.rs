@@ -150,6 +150,10 @@ fn check_rows(python: &str, rows: usize) {
     assert_eq!(datasets["IsBoundary"]["dtype"], "|u1");
     assert_eq!(datasets["IsBoundary"]["sum"], rows.min(10) as f64);
     assert_eq!(datasets["ParticleIDs"]["dtype"], "<u8");
+    assert_eq!(
+        datasets["Densities"]["units"],
+        serde_json::json!({"U_M": 1.0, "U_L": -3.0, "U_t": 0.0, "U_I": 0.0, "U_T": 0.0})
+    );
     if rows > 0 {
         assert_eq!(report["max_particle_id"], (1u64 << 40) + rows as u64 - 1);
     }

@@ -110,6 +110,17 @@ def check_metadata(f, problems):
         if name not in units:
             problems.append(f"/Units/{name} missing")
     restart = {k: float(one(v)) for k, v in f["Restart"].attrs.items()} if "Restart" in f else None
+    # What SWIFT's readers look for (swiftsimio, yt, pynbody: tests/readers.rs runs them).
+    if text(f["Header"].attrs.get("Code", b"")) != "SWIFT":
+        problems.append("/Header/Code is not SWIFT (yt's SWIFT frontend keys on it)")
+    for group, name in [("Policy", "cosmological integration"), ("Cosmology", "Cosmological run")]:
+        if group not in f or one(f[group].attrs.get(name, 1)) != 0:
+            problems.append(f"/{group}/{name} is not 0")
+    for group in ["HydroScheme", "SubgridScheme"]:
+        if group not in f:
+            problems.append(f"/{group} missing")
+    if "InitialConditions:periodic" not in f["Parameters"].attrs:
+        problems.append("/Parameters/InitialConditions:periodic missing")
     return spec, code, restart
 
 
@@ -141,6 +152,13 @@ def check_datasets(f, num_part, problems):
                 problems.append(
                     f"/PartType0/{name}: {ds.dtype} {ds.shape}, want {np.dtype(kind)} {want_shape}"
                 )
+        info["units"] = {}
+        for unit in ["U_M", "U_L", "U_t", "U_I", "U_T"]:
+            exponent = ds.attrs.get(f"{unit} exponent")
+            if exponent is None or np.asarray(exponent).shape != (1,):
+                problems.append(f"/PartType0/{name}: no one-element '{unit} exponent'")
+            else:
+                info["units"][unit] = float(exponent[0])
         data = ds[...]
         info["sum"] = float(np.sum(data, dtype=np.float64)) if data.size else 0.0
     return out
