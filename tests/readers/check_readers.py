@@ -169,8 +169,9 @@ def with_yt(raw, path, out):
             found["needs_force_periodicity"] = False
         except IndexError:
             found["needs_force_periodicity"] = True
+            check(raw["periodic"] == 1, "yt: no workaround for a 2D run with open axes here")
             ds = yt.load(path)
-            ds.force_periodicity(bool(raw["periodic"]))
+            ds.force_periodicity()
     check(
         np.array_equal(ds.domain_right_edge.to_value("cm"), raw["box"]), "yt: domain_right_edge"
     )
