@@ -77,13 +77,11 @@ fn check_frame(path: &Path) -> (u64, [f64; 3]) {
         panic!("no coordinates");
     };
     for x in values.chunks_exact(3) {
-        for k in 0..3 {
+        for (k, (x, size)) in x.iter().zip(h.box_size).enumerate() {
             assert!(
-                (0.0..h.box_size[k]).contains(&x[k]),
-                "{}: axis {k}: {} outside [0, {})",
+                (0.0..size).contains(x),
+                "{}: axis {k}: {x} outside [0, {size})",
                 path.display(),
-                x[k],
-                h.box_size[k]
             );
         }
     }
@@ -96,7 +94,12 @@ fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
     let sod = run_scene(
         &tmp.path().join("sod"),
         "sod",
-        &["dim=3", "resolution=16", "t_end=0.02", "snapshot_interval=0.02"],
+        &[
+            "dim=3",
+            "resolution=16",
+            "t_end=0.02",
+            "snapshot_interval=0.02",
+        ],
     );
     let vortex = run_scene(
         &tmp.path().join("orszag_tang"),
@@ -106,7 +109,10 @@ fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
     // Sod's open x was moved to start at its left wall, beyond x = -0.5 in the scene's
     // frame; the vortex's box is [0, 1)^2 already.
     let (n_sod, origin) = check_frame(&sod);
-    assert!(origin[0] < -0.5 && origin[1..] == [0.0; 2], "Sod's origin {origin:?}");
+    assert!(
+        origin[0] < -0.5 && origin[1..] == [0.0; 2],
+        "Sod's origin {origin:?}"
+    );
     let (n_vortex, origin) = check_frame(&vortex);
     assert_eq!(origin, [0.0; 3]);
 

@@ -112,9 +112,7 @@ fn box_size(dim: u8, domain: &Domain, x: &[[f64; 3]]) -> [f64; 3] {
         } else if domain.periodic[k] {
             size[k]
         } else {
-            x.iter()
-                .map(|x| x[k].next_up())
-                .fold(size[k], f64::max)
+            x.iter().map(|x| x[k].next_up()).fold(size[k], f64::max)
         }
     })
 }

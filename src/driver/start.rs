@@ -69,7 +69,10 @@ pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh,
 
 /// `scene`'s set-up for `config` in the snapshots' frame, and the origin of its own.
 pub(super) fn scene_setup(config: &RunConfig, scene: &dyn Scene) -> (InitialConditions, [f64; 3]) {
-    let point_mass = config.external.as_ref().is_some_and(|e| e.point_mass.is_some());
+    let point_mass = config
+        .external
+        .as_ref()
+        .is_some_and(|e| e.point_mass.is_some());
     to_file_frame(scene.setup(config), point_mass)
 }
 
@@ -78,10 +81,7 @@ pub(super) fn scene_setup(config: &RunConfig, scene: &dyn Scene) -> (InitialCond
 /// only the particles in [0, BoxSize) (yt) keep them all, except in a run with a point
 /// mass, whose position the specification gives in the scene's frame: there open axes keep
 /// their coordinates.
-fn to_file_frame(
-    mut ic: InitialConditions,
-    keep_open: bool,
-) -> (InitialConditions, [f64; 3]) {
+fn to_file_frame(mut ic: InitialConditions, keep_open: bool) -> (InitialConditions, [f64; 3]) {
     let d = ic.domain;
     let moved = |k: usize| d.periodic[k] || !keep_open;
     let origin: [f64; 3] = std::array::from_fn(|k| if moved(k) { d.lo[k] } else { 0.0 });

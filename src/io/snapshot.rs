@@ -127,27 +127,75 @@ pub const UNITS: [(&str, f64); 5] = [
 /// field's units (swiftsimio reads no field without them). Runs below 3D are slabs of
 /// unit thickness along the missing axes, so every field has its 3D dimensions.
 pub const DATASET_UNITS: &[(&str, [i8; 4], &str)] = &[
-    ("Coordinates", [0, 1, 0, 0], "Positions; scene coordinates are these plus /Header Origin"),
+    (
+        "Coordinates",
+        [0, 1, 0, 0],
+        "Positions; scene coordinates are these plus /Header Origin",
+    ),
     ("Velocities", [0, 1, -1, 0], "Velocities"),
     ("Masses", [1, 0, 0, 0], "Masses"),
-    ("SmoothingLengths", [0, 1, 0, 0], "Smoothing lengths h = hfact (m/rho)^(1/d)"),
+    (
+        "SmoothingLengths",
+        [0, 1, 0, 0],
+        "Smoothing lengths h = hfact (m/rho)^(1/d)",
+    ),
     ("Densities", [1, -3, 0, 0], "Densities (SPH sums)"),
-    ("InternalEnergies", [0, 2, -2, 0], "Specific internal energies"),
+    (
+        "InternalEnergies",
+        [0, 2, -2, 0],
+        "Specific internal energies",
+    ),
     ("Pressures", [1, -1, -2, 0], "Pressures"),
     ("ParticleIDs", [0, 0, 0, 0], "Unique particle identifiers"),
-    ("ViscosityParameters", [0, 0, 0, 0], "Artificial viscosity parameters alpha"),
+    (
+        "ViscosityParameters",
+        [0, 0, 0, 0],
+        "Artificial viscosity parameters alpha",
+    ),
     ("Accelerations", [0, 1, -2, 0], "Accelerations"),
-    ("InternalEnergyRates", [0, 2, -3, 0], "Rates of change of the specific internal energy"),
+    (
+        "InternalEnergyRates",
+        [0, 2, -3, 0],
+        "Rates of change of the specific internal energy",
+    ),
     ("VelocityDivergences", [0, 0, -1, 0], "Velocity divergences"),
-    ("GradHTerms", [0, 0, 0, 0], "The grad-h correction factors Omega"),
+    (
+        "GradHTerms",
+        [0, 0, 0, 0],
+        "The grad-h correction factors Omega",
+    ),
     ("TimeSteps", [0, 0, 1, 0], "Individual time steps"),
-    ("IsBoundary", [0, 0, 0, 0], "1 for the particles held fixed as walls"),
-    ("MagneticFluxDensities", [1, 0, -2, -1], "Magnetic flux densities B"),
-    ("DivergenceCleaningScalars", [1, 0, -2, -1], "Divergence cleaning scalars psi / c_h"),
-    ("MagneticFluxDensityRates", [1, 0, -3, -1], "Rates of change of B"),
-    ("DivergenceCleaningRates", [1, 0, -3, -1], "Rates of change of psi / c_h"),
+    (
+        "IsBoundary",
+        [0, 0, 0, 0],
+        "1 for the particles held fixed as walls",
+    ),
+    (
+        "MagneticFluxDensities",
+        [1, 0, -2, -1],
+        "Magnetic flux densities B",
+    ),
+    (
+        "DivergenceCleaningScalars",
+        [1, 0, -2, -1],
+        "Divergence cleaning scalars psi / c_h",
+    ),
+    (
+        "MagneticFluxDensityRates",
+        [1, 0, -3, -1],
+        "Rates of change of B",
+    ),
+    (
+        "DivergenceCleaningRates",
+        [1, 0, -3, -1],
+        "Rates of change of psi / c_h",
+    ),
     ("MagneticDivergences", [1, -1, -2, -1], "Divergences of B"),
-    ("ResistivityParameters", [0, 0, 0, 0], "Artificial resistivity parameters alpha_B"),
+    (
+        "ResistivityParameters",
+        [0, 0, 0, 0],
+        "Artificial resistivity parameters alpha_B",
+    ),
 ];
 
 /// The GADGET/SWIFT particle-type slots: gas is type 0, the only one spmhd writes.
@@ -804,7 +852,10 @@ mod tests {
         let attrs = |group: &str| file.group(group).unwrap().attrs().unwrap();
         assert_eq!(attrs("Header")["Code"].as_str(), Some("SWIFT"));
         assert_eq!(attrs("Code")["Code"].as_str(), Some("spmhd"));
-        assert_eq!(attrs("Policy")["cosmological integration"].as_i64(), Some(0));
+        assert_eq!(
+            attrs("Policy")["cosmological integration"].as_i64(),
+            Some(0)
+        );
         assert_eq!(attrs("Cosmology")["Cosmological run"].as_i64(), Some(0));
         assert_eq!(attrs("Parameters")[PERIODIC].as_i64(), Some(1));
         for group in ["HydroScheme", "SubgridScheme"] {
@@ -820,7 +871,11 @@ mod tests {
             assert!((mu0 - 1.0).abs() < 1e-15, "{group}: mu0 = {mu0}");
         }
         let exponents = |name: &str| {
-            let a = file.dataset(&format!("PartType0/{name}")).unwrap().attrs().unwrap();
+            let a = file
+                .dataset(&format!("PartType0/{name}"))
+                .unwrap()
+                .attrs()
+                .unwrap();
             ["U_M", "U_L", "U_t", "U_I", "U_T", "a-scale"]
                 .map(|u| a[&format!("{u} exponent")].to_f64s().unwrap()[0])
         };
