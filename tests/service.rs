@@ -51,8 +51,14 @@ fn particles(snap: &Snapshot) -> ParticleState {
         ColumnData::U8(v) => v.iter().map(|&b| b == 1).collect(),
         other => panic!("IsBoundary is {other:?}"),
     };
+    // Scene coordinates = file coordinates + Origin (Sod's open x starts at 0 in files).
+    let origin = snap.header.origin;
+    let x = vec3(snap, "Coordinates")
+        .into_iter()
+        .map(|x| std::array::from_fn(|k| x[k] + origin[k]))
+        .collect();
     ParticleState {
-        x: vec3(snap, "Coordinates"),
+        x,
         v: vec3(snap, "Velocities"),
         rho: f64s(snap, "Densities"),
         pressure: f64s(snap, "Pressures"),
