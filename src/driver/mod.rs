@@ -303,7 +303,7 @@ pub fn run_bounded(
         None => {
             let start::Fresh { ic, origin, t0 } = start::fresh(config, scene, dir)?;
             let domain = ic.domain;
-            let sim = engine::build_at(config, ic, t0)?;
+            let sim = engine::build_at(&start::engine_config(config, origin), ic, t0)?;
             let initial = sim.totals();
             let mut run = restart::Progress::fresh(sim, domain, initial);
             run.origin = origin;
@@ -538,12 +538,13 @@ fn summarise(
     let state = run.sim.state();
     let now: Totals = run.sim.totals();
     let borve = config.mhd.is_some_and(|m| m.borve);
+    let external = start::external_in_file_frame(config.external, run.origin);
     let c = conservation::measure(
         conservation::Geometry {
             dim: config.dim,
             domain: &run.domain,
             borve,
-            external: config.external.as_ref(),
+            external: external.as_ref(),
         },
         &run.initial,
         &now,

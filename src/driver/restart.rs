@@ -214,7 +214,11 @@ fn from_snapshot(config: &RunConfig, path: &Path, snap: Snapshot) -> Result<Prog
         domain,
         particles,
     };
-    let sim = engine::restore(config, ic, clock)?;
+    let sim = engine::restore(
+        &super::start::engine_config(config, snap.header.origin),
+        ic,
+        clock,
+    )?;
     Ok(Progress {
         sim,
         domain,

@@ -1,11 +1,12 @@
 //! Where a fresh run's particles come from: its scene's set-up, moved into the frame of
 //! the snapshots, or an initial-conditions file placed in the run's folder.
 //!
-//! Snapshots follow SWIFT: the coordinates lie in [0, BoxSize) (along periodic axes, and
-//! along a scene's open axes where no point mass pins the frame), and `/Header` `Origin`
-//! says where the scene's own coordinates start (scene = file + origin). The engine runs in the file's frame, so that a snapshot is the run's state
-//! bit for bit and any snapshot is valid initial conditions; the scene's errors are
-//! measured back in its own frame.
+//! Snapshots follow SWIFT: the coordinates lie in [0, BoxSize), along a scene's periodic
+//! and open axes alike, and `/Header` `Origin` says where the scene's own coordinates
+//! start (scene = file + origin). The engine runs in the file's frame, so that a snapshot
+//! is the run's state bit for bit and any snapshot is valid initial conditions; the
+//! scene's errors are measured back in its own frame, and a point mass's position, given
+//! in that frame, is moved into the engine's.
 
 use std::path::Path;
 
@@ -14,7 +15,7 @@ use crate::engine::state::{InitialConditions, ParticleState};
 use crate::ic;
 use crate::io::snapshot;
 use crate::scenes::Scene;
-use crate::spec::RunConfig;
+use crate::spec::{External, RunConfig};
 
 /// The initial conditions of a run from a file, in its folder: the command line and the
 /// workers link (or copy) the file there before the run starts.
@@ -69,22 +70,15 @@ pub fn fresh(config: &RunConfig, scene: &dyn Scene, dir: &Path) -> Result<Fresh,
 
 /// `scene`'s set-up for `config` in the snapshots' frame, and the origin of its own.
 pub(super) fn scene_setup(config: &RunConfig, scene: &dyn Scene) -> (InitialConditions, [f64; 3]) {
-    let point_mass = config
-        .external
-        .as_ref()
-        .is_some_and(|e| e.point_mass.is_some());
-    to_file_frame(scene.setup(config), point_mass)
+    to_file_frame(scene.setup(config))
 }
 
 /// A scene's set-up moved by -lo (into [0, size)), and the origin that moves it back.
-/// Periodic axes always; open axes too (the walled tubes' x), so that readers which keep
-/// only the particles in [0, BoxSize) (yt) keep them all, except in a run with a point
-/// mass, whose position the specification gives in the scene's frame: there open axes keep
-/// their coordinates.
-fn to_file_frame(mut ic: InitialConditions, keep_open: bool) -> (InitialConditions, [f64; 3]) {
+/// Periodic axes and open ones alike (the walled tubes' x), so that readers which keep
+/// only the particles in [0, BoxSize) (yt) keep them all.
+fn to_file_frame(mut ic: InitialConditions) -> (InitialConditions, [f64; 3]) {
     let d = ic.domain;
-    let moved = |k: usize| d.periodic[k] || !keep_open;
-    let origin: [f64; 3] = std::array::from_fn(|k| if moved(k) { d.lo[k] } else { 0.0 });
+    let origin = d.lo;
     if origin == [0.0; 3] {
         return (ic, origin);
     }
@@ -105,6 +99,29 @@ fn to_file_frame(mut ic: InitialConditions, keep_open: bool) -> (InitialConditio
         ic.domain.hi[k] -= origin[k];
     }
     (ic, origin)
+}
+
+/// `external` in the engine's frame, the snapshots': the specification gives a point
+/// mass's position in the scene's (scene = file + origin). A uniform field has none.
+pub(super) fn external_in_file_frame(
+    external: Option<External>,
+    origin: [f64; 3],
+) -> Option<External> {
+    external.map(|mut e| {
+        if let Some(p) = &mut e.point_mass {
+            for k in 0..3 {
+                p.position[k] -= origin[k];
+            }
+        }
+        e
+    })
+}
+
+/// `config` as the engine runs it, with its scene's coordinates starting at `origin`.
+pub(super) fn engine_config(config: &RunConfig, origin: [f64; 3]) -> RunConfig {
+    let mut c = config.clone();
+    c.external = external_in_file_frame(c.external, origin);
+    c
 }
 
 /// `state` in its scene's own coordinates, for the scene's errors.
