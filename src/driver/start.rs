@@ -156,3 +156,51 @@ pub fn place_initial_conditions(source: &Path, dir: &Path) -> Result<(), RunErro
     std::fs::rename(&partial, &target).map_err(fs_error(&target))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::state::Domain;
+    use crate::spec::PointMass;
+
+    /// A tube open along x from -0.6, periodic along y from -0.5: both axes start at 0
+    /// in the file, where a reader's box [0, BoxSize) holds every particle, and the
+    /// origin takes them back; a point mass given in the scene's frame moves with them.
+    #[test]
+    fn open_and_periodic_axes_start_at_zero_and_a_point_mass_moves_along() {
+        let ic = InitialConditions {
+            dim: 2,
+            domain: Domain {
+                lo: [-0.6, -0.5, 0.0],
+                hi: [0.6, 0.5, 0.0],
+                periodic: [false, true, false],
+            },
+            particles: ParticleState {
+                x: vec![[-0.55, -0.5, 0.0], [0.55, 0.4999999999999999, 0.0]],
+                ..ParticleState::default()
+            },
+        };
+        let (ic, origin) = to_file_frame(ic);
+        assert_eq!(origin, [-0.6, -0.5, 0.0]);
+        assert_eq!(ic.domain.lo, [0.0; 3]);
+        for x in &ic.particles.x {
+            assert!(
+                (0.0..1.2).contains(&x[0]) && (0.0..1.0).contains(&x[1]),
+                "{x:?}"
+            );
+        }
+        let external = Some(External {
+            uniform: None,
+            point_mass: Some(PointMass {
+                position: [0.0; 3],
+                gm: 1.0,
+                softening: 0.01,
+            }),
+        });
+        let moved = external_in_file_frame(external, origin);
+        assert_eq!(
+            moved.and_then(|e| e.point_mass).map(|p| p.position),
+            Some([0.6, 0.5, 0.0])
+        );
+    }
+}
