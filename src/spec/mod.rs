@@ -789,7 +789,7 @@ fn classify_serde_error(path: &str, message: &str) -> SpecError {
 
 /// Integer fields that also take a JSON number with no fractional part (`1019.0`), as
 /// JSON Schema's `integer` does; anything else is a type error naming the field.
-mod integral {
+pub(crate) mod integral {
     use serde::de::{Deserializer, Error, Visitor};
     use std::fmt;
     use std::marker::PhantomData;
@@ -1114,6 +1114,14 @@ mod tests {
         }
         let e = resolve(json!({"scene": "sod", "dim": 256})).unwrap_err();
         assert_eq!(e.field, "dim", "{e}");
+        // The initial conditions' snapshot index and particle count alike.
+        let ics = json!({"job": "j", "snapshot": 3.0, "particles": 100.0});
+        let spec: RunSpec =
+            serde_json::from_value(json!({"scene": "custom", "initial_conditions": ics})).unwrap();
+        let ics = spec.initial_conditions.unwrap();
+        assert_eq!((ics.snapshot, ics.particles), (Some(3), Some(100)));
+        let half = json!({"scene": "custom", "initial_conditions": {"job": "j", "snapshot": 0.5}});
+        assert!(serde_json::from_value::<RunSpec>(half).is_err());
     }
 
     #[test]

@@ -17,14 +17,22 @@ pub struct InitialConditionsSpec {
     pub upload: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub job: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "super::integral::option"
+    )]
     pub snapshot: Option<u32>,
     /// A file on the command line's machine (`spmhd run --ic FILE`); refused over HTTP.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub file: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sha256: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "super::integral::option"
+    )]
     pub particles: Option<u64>,
 }
 
