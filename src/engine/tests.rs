@@ -16,7 +16,13 @@ pub(super) const HFACT: f64 = 1.2;
 pub(super) fn lattice(nx: usize, ny: usize, nz: usize) -> (InitialConditions, f64) {
     let dx = 1.0 / nx as f64;
     let size = [1.0, ny as f64 * dx, nz as f64 * dx];
-    let mut x = crate::scenes::lattice::cubic_box(3, [nx, ny, nz], [0.0; 3], [dx; 3]);
+    // Cell centres, x fastest (the engine's tests build their own: scenes sit above it).
+    let centre = |i: usize| (i as f64 + 0.5) * dx;
+    let mut x: Vec<[f64; 3]> = (0..nz)
+        .flat_map(|k| {
+            (0..ny).flat_map(move |j| (0..nx).map(move |i| [centre(i), centre(j), centre(k)]))
+        })
+        .collect();
     // In the engine's memory order, so that its states line up with `x` index by index.
     let mut sort = Permutation::default();
     sort.morton(&x);
