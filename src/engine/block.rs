@@ -218,7 +218,7 @@ impl Blocks {
         // Each active particle's list, for the limiter and then, while the list is in
         // cache, the wake-up. `neighbours` (a separation each) is asked only about the
         // candidates whose bin could change something, which few do: testing every
-        // candidate made this 12 % of a Sedov 3D run with block steps (BENCHMARKS.md,
+        // candidate would make this pass a large share of a block-step run (BENCHMARKS.md,
         // "Lists for block steps").
         let (want, wake) = (&self.want, &self.wake);
         self.bin.par_iter_mut().enumerate().for_each(|(a, b)| {

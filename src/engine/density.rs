@@ -178,9 +178,9 @@ impl<const D: usize> Near<D> {
     }
 
     /// The pair terms at h into the scratch columns, candidates outside the support (or
-    /// at r = 0) giving +0: a loop without branches, which the compiler vectorises (the
-    /// support test and the kernel's pieces, as branches, were mispredicted on a large
-    /// share of the pairs). With `GRAD` also m_b (dW/dr) / r and the mask: one division
+    /// at r = 0) giving +0: a loop without branches, which the compiler vectorises (as
+    /// branches, the support test and the kernel's pieces mispredict on a large share of
+    /// the pairs). With `GRAD` also m_b (dW/dr) / r and the mask: one division
     /// per pair here, in the vectorised loop, rather than D in the velocity sums.
     #[inline(always)]
     fn pair_terms<K: Kernel, const GRAD: bool>(&mut self, h: f64) {

@@ -148,8 +148,8 @@ fn pair_of<const D: usize, K: Kernel>(
 const SCALARS: usize = 9;
 
 /// Neighbours per block of the hydro sums. Every field that `Columns::load` copies sits at
-/// a fixed offset from one address, so that its stores need no column pointers (with one
-/// growable column per field they did not fit in registers, and were reloaded for every
+/// a fixed offset from one address, so that its stores need no column pointers (one
+/// growable column per field needs more pointers than there are registers, reloaded every
 /// row; `Interacting::find` writes D + 2 growable columns, which fit). A multiple of
 /// `simd::sum`'s lanes, so that sums carried from block to block are those of one sum
 /// over all the terms.
@@ -408,7 +408,7 @@ fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
 }
 
 /// `pair_terms` compiled for AVX2, as a function of its own rather than inside
-/// `simd::wide`: inlined into the pass, the loop was left scalar, the compiler unable to
+/// `simd::wide`: inlined into the pass, the loop stays scalar, the compiler unable to
 /// see that the terms do not overlap the columns (they all hang off one scratch); as
 /// arguments of a function that is not inlined, they are known apart, and the loop
 /// vectorises.

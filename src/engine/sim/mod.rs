@@ -115,9 +115,8 @@ pub trait Simulation: Send {
 pub const SEARCH_MARGIN: f64 = 1.1;
 
 /// The same with block steps, which build every active particle's list afresh each base
-/// step: kept lists would not pay there (in Sedov 3D, 99.6 % of the active particles'
-/// lists were void at their step, since the particles that step often are the ones that
-/// move and expand). The margin is then only room for h to grow past its prediction
+/// step: kept lists would not pay there, since the particles that step often are the
+/// ones that move and expand, and so void their lists. The margin is then only room for h to grow past its prediction
 /// from div v, which the h solve starts from; a wider one makes every list longer.
 /// BENCHMARKS.md, "Lists for block steps".
 const BLOCK_MARGIN: f64 = 1.02;
@@ -211,8 +210,8 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         dt: impl Fn(usize) -> f64 + Sync,
         drifted: bool,
     ) -> Result<(), EngineError> {
-        // Refitted between sorts: the partition of a build was 3 % of a 3D Sod run and
-        // 7 % of a Sedov run with block steps, which re-walk few particles a base step.
+        // Refitted between sorts: a build's partition costs a share of every step, and
+        // more with block steps, which re-walk few particles a base step.
         let built =
             std::mem::take(&mut self.tree_stale) || !self.tree.refit(&self.space, &self.x, &self.h);
         if built {
