@@ -10,6 +10,7 @@ mod atomic;
 pub mod folder;
 pub mod initial;
 pub mod jsonl;
+pub mod phantom;
 pub mod snapshot;
 
 pub use snapshot::IoError;
