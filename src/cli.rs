@@ -1,4 +1,4 @@
-//! The command line of the contract: `serve`, `run`, `scenes`, `bench`.
+//! The command line of the contract: `serve`, `run`, `scenes`, `bench`, `export`.
 
 use std::path::PathBuf;
 
@@ -70,6 +70,17 @@ pub enum Command {
     },
     /// The scene catalogue, as JSON.
     Scenes,
+    /// A snapshot in another code's format: `phantom`, Phantom's native dump, which
+    /// splash and sarracen read (docs/phantom.md).
+    Export {
+        /// The format to write (phantom).
+        #[arg(long, value_name = "FORMAT")]
+        format: String,
+        /// A snapshot file (snapshot_NNNN.h5).
+        snapshot: PathBuf,
+        /// The file to write; replaced if it exists.
+        out: PathBuf,
+    },
     /// Run time against error: sweeps of resolution, kernel and switches per scene;
     /// writes results.json, results.md and one PNG per scene into --out.
     Bench {
@@ -472,6 +483,19 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 report.meta.total_wall_s,
                 options.out.display()
             );
+            Ok(())
+        }
+        Command::Export {
+            format,
+            snapshot,
+            out,
+        } => {
+            // Parsed here rather than by clap, so that an unknown format is the one-line
+            // reason of every other failure.
+            let format: crate::export::Format = format.parse()?;
+            let written = crate::export::export_file(format, &snapshot, &out)
+                .with_context(|| format!("exporting {}", snapshot.display()))?;
+            println!("{}: {} bytes", out.display(), written.bytes);
             Ok(())
         }
         Command::Scenes => {

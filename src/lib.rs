@@ -7,7 +7,8 @@
 //! - [`scenes`]: initial conditions and reference solutions, one module per scene.
 //! - [`driver`]: runs a `RunConfig` to its end, writing snapshots, diagnostics and a summary,
 //!   and reporting to an [`driver::Observer`]; the CLI and the workers both use it.
-//! - [`io`]: HDF5 snapshots and the JSON outputs of a run.
+//! - [`io`]: HDF5 snapshots, Phantom dumps and the JSON outputs of a run.
+//! - [`export`]: a snapshot in another code's format (Phantom's dump, for splash and sarracen).
 //! - [`store`], [`worker`], [`api`], [`net`]: the job service (the last its listener).
 //! - [`bench`]: `spmhd bench`, run time against error sweeps.
 //!
@@ -21,6 +22,7 @@ pub mod bench;
 pub mod cli;
 pub mod driver;
 pub mod engine;
+pub mod export;
 pub mod ic;
 pub mod io;
 pub mod net;
