@@ -512,6 +512,151 @@ async fn snapshot_downloads_have_length_etag_and_ranges() {
     }
 }
 
+/// A small real snapshot (4 particles, equal masses unless `mass_3` differs) as
+/// `snapshot_0000.h5` of job `id`, recorded in the store.
+async fn place_real_snapshot(app: &App, id: &str, mass_3: f64) -> String {
+    use spmhd::io::snapshot::{write_snapshot, Column, ColumnData, Snapshot, SnapshotHeader};
+    let n = 4;
+    let col = |name: &str, width: usize, values: Vec<f64>| Column {
+        name: name.into(),
+        data: ColumnData::F64 { width, values },
+    };
+    let snap = Snapshot {
+        header: SnapshotHeader {
+            time: 0.5,
+            dimension: 3,
+            num_part: n as u64,
+            box_size: [1.0; 3],
+            origin: [0.0; 3],
+            scene: "sod".into(),
+            step: 1,
+            specification: r#"{"hfact":1.2,"kernel":"m4","eos":{"type":"adiabatic","gamma":1.4}}"#
+                .into(),
+            code_name: "spmhd".into(),
+            code_version: "0".into(),
+            git_revision: "x".into(),
+            restart: Default::default(),
+        },
+        columns: vec![
+            col(
+                "Coordinates",
+                3,
+                (0..3 * n).map(|i| i as f64 * 0.01).collect(),
+            ),
+            col("Velocities", 3, vec![0.0; 3 * n]),
+            col("Masses", 1, vec![0.5, 0.5, 0.5, mass_3]),
+            col("SmoothingLengths", 1, vec![0.2; n]),
+            col("Densities", 1, vec![1.0; n]),
+            col("InternalEnergies", 1, vec![2.5; n]),
+        ],
+    };
+    let dir = app.worker.job_dir(id);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let written = write_snapshot(&dir.join("snapshot_0000.h5"), &snap).expect("write");
+    let record = spmhd::driver::SnapshotRecord {
+        index: 0,
+        t_bits: 0.5f64.to_bits(),
+        file: "snapshot_0000.h5".into(),
+        bytes: written.bytes,
+        sha256: written.sha256.clone(),
+    };
+    app.store.add_snapshot(id, &record).await.expect("add");
+    written.sha256
+}
+
+#[tokio::test]
+async fn a_snapshot_downloads_as_a_phantom_dump_and_bad_formats_are_400() {
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id");
+    let sha = place_real_snapshot(&app, id, 0.5).await;
+    let href = format!("/v1/jobs/{id}/snapshots/0");
+
+    let r = app
+        .router
+        .clone()
+        .oneshot(
+            Request::get(format!("{href}?format=phantom"))
+                .body(Body::empty())
+                .expect("req"),
+        )
+        .await
+        .expect("resp");
+    assert_eq!(r.status(), StatusCode::OK);
+    assert_eq!(
+        r.headers()[header::CONTENT_TYPE],
+        "application/octet-stream"
+    );
+    let disposition = r.headers()[header::CONTENT_DISPOSITION]
+        .to_str()
+        .expect("ascii");
+    assert_eq!(disposition, "attachment; filename=\"snapshot_00000\"");
+    let etag = r.headers()[header::ETAG]
+        .to_str()
+        .expect("ascii")
+        .to_string();
+    assert_eq!(etag, format!("\"{sha}-phantom1\""));
+    let body = r.into_body().collect().await.expect("body").to_bytes();
+    // The first record: a 24-byte marker, Phantom's first magic number, the real.
+    assert_eq!(&body[..4], &24i32.to_le_bytes());
+    assert_eq!(&body[4..8], &60769i32.to_le_bytes());
+    assert_eq!(&body[8..16], &60878.0f64.to_le_bytes());
+    assert_eq!(&body[28..32], &24i32.to_le_bytes());
+
+    // Ranges and validators apply to the dump as to the file.
+    let ranged = Request::get(format!("{href}?format=phantom"))
+        .header(header::RANGE, "bytes=4-7")
+        .body(Body::empty())
+        .expect("req");
+    let r = app.router.clone().oneshot(ranged).await.expect("resp");
+    assert_eq!(r.status(), StatusCode::PARTIAL_CONTENT);
+    assert_eq!(
+        r.headers()[header::CONTENT_RANGE],
+        format!("bytes 4-7/{}", body.len()).as_str()
+    );
+    let part = r.into_body().collect().await.expect("body").to_bytes();
+    assert_eq!(&part[..], &60769i32.to_le_bytes());
+    let cached = Request::get(format!("{href}?format=phantom"))
+        .header(header::IF_NONE_MATCH, &etag)
+        .body(Body::empty())
+        .expect("req");
+    let r = app.router.clone().oneshot(cached).await.expect("resp");
+    assert_eq!(r.status(), StatusCode::NOT_MODIFIED);
+
+    // The HDF5 is the default, and `format=hdf5` names it.
+    let r = app
+        .router
+        .clone()
+        .oneshot(
+            Request::get(format!("{href}?format=hdf5"))
+                .body(Body::empty())
+                .expect("req"),
+        )
+        .await
+        .expect("resp");
+    assert_eq!(r.status(), StatusCode::OK);
+    assert_eq!(r.headers()[header::CONTENT_TYPE], "application/x-hdf5");
+    assert_eq!(r.headers()[header::ETAG], format!("\"{sha}\"").as_str());
+
+    for bad in ["vtk", "", "PHANTOM", "phantom2"] {
+        let (s, b) = get(&app, &format!("{href}?format={bad}")).await;
+        assert_error(s, &b, StatusCode::BAD_REQUEST, "format");
+    }
+}
+
+#[tokio::test]
+async fn a_snapshot_of_unequal_masses_is_not_exportable() {
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id");
+    place_real_snapshot(&app, id, 0.75).await;
+    let (s, b) = get(&app, &format!("/v1/jobs/{id}/snapshots/0?format=phantom")).await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{b}");
+    assert_eq!(b["error"]["code"], "not_exportable");
+    let message = b["error"]["message"].as_str().unwrap_or_default();
+    assert!(message.contains("massoftype"), "{message}");
+}
+
 #[tokio::test]
 async fn openapi_document_and_router_agree_route_for_route() {
     let doc: Value = serde_json::from_str(api::openapi::DOCUMENT).expect("openapi.json parses");

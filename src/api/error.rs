@@ -45,6 +45,10 @@ pub enum ApiError {
     /// running one).
     #[error("{message}")]
     Conflict { code: &'static str, message: String },
+    /// A well-formed request for something that cannot be made (a snapshot that does
+    /// not fit the export format asked for).
+    #[error("{message}")]
+    Unprocessable { code: &'static str, message: String },
     #[error("the request body is larger than {limit} bytes")]
     BodyTooLarge { limit: usize },
     #[error("the request body must be JSON (Content-Type: application/json)")]
@@ -98,6 +102,7 @@ impl ApiError {
             ApiError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
             ApiError::MethodNotAllowed { .. } => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict { .. } => StatusCode::CONFLICT,
+            ApiError::Unprocessable { .. } => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::RangeNotSatisfiable { .. } => StatusCode::RANGE_NOT_SATISFIABLE,
@@ -131,6 +136,7 @@ impl ApiError {
             ApiError::TooManyRequests { code, message, .. } => (code, message.clone(), None),
             ApiError::MethodNotAllowed { .. } => ("method_not_allowed", self.to_string(), None),
             ApiError::Conflict { code, message } => (code, message.clone(), None),
+            ApiError::Unprocessable { code, message } => (code, message.clone(), None),
             ApiError::BodyTooLarge { .. } => ("body_too_large", self.to_string(), None),
             ApiError::UnsupportedMediaType => ("unsupported_media_type", self.to_string(), None),
             ApiError::RangeNotSatisfiable { .. } => (
