@@ -52,7 +52,9 @@ fn sarracen_available(python: &str) -> bool {
             std::env::var_os("CI").is_none(),
             "CI must have sarracen for {python}: {why}"
         );
-        eprintln!("note: skipping the Phantom export check, {python} cannot import sarracen: {why}");
+        eprintln!(
+            "note: skipping the Phantom export check, {python} cannot import sarracen: {why}"
+        );
     }
     ok
 }
@@ -118,7 +120,10 @@ fn splash_ascii(dump: &Path) -> PathBuf {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "splash failed:\n{text}");
     // splash reports a file it cannot read on stdout and goes on: the count says it.
-    assert!(text.contains("n(gas)"), "splash did not read the dump:\n{text}");
+    assert!(
+        text.contains("n(gas)"),
+        "splash did not read the dump:\n{text}"
+    );
     dir.join(format!("{name}.ascii"))
 }
 
@@ -252,7 +257,16 @@ fn export_errors_name_the_format_and_the_file_and_exit_nonzero() {
     // Not an HDF5 file at all.
     let garbage = dir.path().join("garbage.h5");
     std::fs::write(&garbage, b"not a snapshot").expect("write");
-    let bad = spmhd(&["export", "--format", "phantom", garbage.to_str().expect("utf-8"), out]);
+    let bad = spmhd(&[
+        "export",
+        "--format",
+        "phantom",
+        garbage.to_str().expect("utf-8"),
+        out,
+    ]);
     assert!(!bad.status.success());
-    assert!(!Path::new(out).exists(), "nothing is written for a bad snapshot");
+    assert!(
+        !Path::new(out).exists(),
+        "nothing is written for a bad snapshot"
+    );
 }

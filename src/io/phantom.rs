@@ -359,9 +359,11 @@ pub mod read {
         pub file_id: String,
         /// (type, tag, value), in file order.
         pub header: Vec<(DataType, String, Value)>,
-        /// Per block: length, counts, and (tag, data) in file order.
-        pub blocks: Vec<(i64, [i32; DATA_TYPES], Vec<(String, ArrayData)>)>,
+        pub blocks: Vec<ParsedBlock>,
     }
+
+    /// A block as read: its length, its per-type counts, and (tag, data) in file order.
+    pub type ParsedBlock = (i64, [i32; DATA_TYPES], Vec<(String, ArrayData)>);
 
     impl Parsed {
         /// Every header value of `tag`, in order.
