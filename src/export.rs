@@ -175,7 +175,11 @@ pub fn phantom_dump(snap: &Snapshot) -> Result<Dump, ExportError> {
     header.ints.push(("ndustsmall".into(), 0));
     header.ints.push(("idust".into(), IDUST));
     header.ints.push(("ndim".into(), h.dimension));
-    let count64 = |k: usize| i64::try_from(k).map_err(|_| ExportError::Snapshot("count".into()));
+    let count64 = |k: usize| {
+        i64::try_from(k).map_err(|_| {
+            ExportError::Snapshot(format!("{k} particles: more than Phantom's 64-bit counts"))
+        })
+    };
     header.int8s.push(("nparttot".into(), count64(n)?));
     header.int8s.push(("ntypes".into(), count64(NTYPES)?));
     for k in npartoftype {
