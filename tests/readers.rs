@@ -8,6 +8,8 @@
 //! them (`.ci/run` installs them). Set `SPMHD_READERS_KEEP=DIR` to keep the snapshots and
 //! the pictures for a look by hand.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -170,4 +172,48 @@ fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
     // that lifts them shows here.
     assert_eq!(v["yt"]["needs_force_periodicity"], true);
     assert!(v["pynbody"]["unsupported"].is_string());
+}
+
+/// The README's Python example (`docs/examples/sod_density.py`) against a real server:
+/// it submits a 1D Sod job, downloads the last snapshot, plots its density against the
+/// exact Riemann solution it computes itself, and opens the file with swiftsimio.
+#[test]
+fn the_readme_python_example_plots_sod_against_the_exact_solution() {
+    let python = python();
+    if !readers_available(&python) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let server = common::Server::start(&dir.path().join("data"), &["--threads", "1"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/examples/sod_density.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .args(["--url", &server.url(""), "--out", "sod.png"])
+        .current_dir(dir.path())
+        .output()
+        .expect("run the example");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{stdout}");
+    // "t = 0.200: 225 fluid particles, density L1 6.482e-03; sod.png"
+    let l1: f64 = stdout
+        .split("density L1 ")
+        .nth(1)
+        .and_then(|rest| rest.split(';').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no L1 in {stdout}"));
+    assert!(
+        l1 > 0.0 && l1 < 1e-2,
+        "density L1 {l1} against the exact solution"
+    );
+    assert!(
+        stdout.contains("swiftsimio:") && stdout.contains("g/cm**3"),
+        "{stdout}"
+    );
+    let png = std::fs::metadata(dir.path().join("sod.png")).expect("the plot");
+    assert!(png.len() > 10_000, "a plot of {} bytes", png.len());
 }
