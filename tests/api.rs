@@ -530,6 +530,7 @@ async fn place_real_snapshot(app: &App, id: &str, mass_3: f64) -> String {
             origin: [0.0; 3],
             scene: "sod".into(),
             step: 1,
+            periodic: false,
             specification: r#"{"hfact":1.2,"kernel":"m4","eos":{"type":"adiabatic","gamma":1.4}}"#
                 .into(),
             code_name: "spmhd".into(),
