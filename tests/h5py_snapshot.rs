@@ -6,40 +6,14 @@
 //! have it. Set `SPMHD_H5PY_KEEP=DIR` to keep a copy of the file for a look by hand
 //! (`h5dump`, `h5ls -v`).
 
+mod python_probe;
+
+use python_probe::{can_import, python};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
 use spmhd::io::snapshot::{write_snapshot, Column, ColumnData, Snapshot, SnapshotHeader};
-
-fn python() -> String {
-    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
-}
-
-/// Whether h5py can be used; panics under CI when it cannot.
-fn h5py_available(python: &str) -> bool {
-    let probe = Command::new(python)
-        .args(["-c", "import h5py, numpy"])
-        .output();
-    let ok = matches!(&probe, Ok(out) if out.status.success());
-    if !ok {
-        let why = match probe {
-            // The last line of a traceback says what is missing.
-            Ok(out) => String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-                .to_string(),
-            Err(err) => err.to_string(),
-        };
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must have h5py for {python}: {why}"
-        );
-        eprintln!("note: skipping the h5py cross-check, {python} cannot import h5py: {why}");
-    }
-    ok
-}
 
 fn f64_column(rows: usize, name: &str, width: usize, f: impl Fn(usize) -> f64) -> Column {
     Column {
@@ -162,7 +136,7 @@ fn check_rows(python: &str, rows: usize) {
 #[test]
 fn h5py_reads_the_contract_layout() {
     let python = python();
-    if !h5py_available(&python) {
+    if !can_import(&python, "h5py, numpy", "the h5py cross-check") {
         return;
     }
     // Empty, one chunk, and several chunks (the chunk index takes another form).

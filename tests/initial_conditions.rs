@@ -2,37 +2,21 @@
 //! snapshot): round trips against the scenes' own runs, a branch against one run to the
 //! same end, and the external fields against their exact motions.
 
+mod python_probe;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::{json, Value};
 
+use python_probe::{can_import, python};
 use spmhd::driver::{self, Outcome, Start, Summary};
 use spmhd::io::snapshot::{self, Column, ColumnData, Snapshot, SnapshotHeader};
 use spmhd::spec::{FoundIc, Limits, RunConfig, RunSpec};
 
-fn python() -> String {
-    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
-}
-
 /// Whether h5py can be used; under CI it must be.
 fn h5py_available() -> bool {
-    let ok = Command::new(python())
-        .args(["-c", "import h5py, numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok || std::env::var_os("CI").is_none(),
-        "CI must have h5py for {}",
-        python()
-    );
-    if !ok {
-        eprintln!(
-            "note: skipping the h5py round trip: {} has no h5py",
-            python()
-        );
-    }
-    ok
+    can_import(&python(), "h5py, numpy", "the h5py round trip")
 }
 
 /// Runs `script` with `args`, failing the test with its stderr if it fails.

@@ -15,6 +15,9 @@
 //! - the density sarracen derives, m (hfact / h)^dim, against the snapshot's densities:
 //!   dim x the run's h tolerance (1e-4) + 1e-6, since h is solved to that tolerance.
 
+mod python_probe;
+
+use python_probe::{can_import, python};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -28,36 +31,6 @@ const DOUBLE_TOL: f64 = 1e-12;
 const SINGLE_TOL: f64 = 1e-7;
 /// sqrt(4 pi): splash shows B in gauss, code B times the dump's `umagfd`.
 const UMAGFD: f64 = 3.544_907_701_811_032;
-
-fn python() -> String {
-    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
-}
-
-/// Whether sarracen and h5py can be used; panics under CI when they cannot.
-fn sarracen_available(python: &str) -> bool {
-    let probe = Command::new(python)
-        .args(["-c", "import sarracen, h5py, numpy"])
-        .output();
-    let ok = matches!(&probe, Ok(out) if out.status.success());
-    if !ok {
-        let why = match probe {
-            Ok(out) => String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-                .to_string(),
-            Err(err) => err.to_string(),
-        };
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must have sarracen for {python}: {why}"
-        );
-        eprintln!(
-            "note: skipping the Phantom export check, {python} cannot import sarracen: {why}"
-        );
-    }
-    ok
-}
 
 /// Whether the `splash` binary is there to run.
 fn splash_available() -> bool {
@@ -195,7 +168,7 @@ fn assert_report(report: &Value, dim: u64, mhd: bool) {
 #[test]
 fn sarracen_and_splash_read_a_3d_sod_export() {
     let python = python();
-    if !sarracen_available(&python) {
+    if !can_import(&python, "sarracen, h5py, numpy", "the Phantom export check") {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
@@ -219,7 +192,7 @@ fn sarracen_and_splash_read_a_3d_sod_export() {
 #[test]
 fn sarracen_and_splash_read_a_2d_mhd_export() {
     let python = python();
-    if !sarracen_available(&python) {
+    if !can_import(&python, "sarracen, h5py, numpy", "the Phantom export check") {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");

@@ -10,40 +10,14 @@
 
 mod common;
 
+mod python_probe;
+
+use python_probe::{can_import, python};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
 use spmhd::io::snapshot::{self, ColumnData};
-
-fn python() -> String {
-    std::env::var("SPMHD_PYTHON").unwrap_or_else(|_| "python3".to_string())
-}
-
-/// Whether the readers can be used; panics under CI when they cannot.
-fn readers_available(python: &str) -> bool {
-    let probe = Command::new(python)
-        .args(["-c", "import h5py, numpy, swiftsimio, yt, pynbody"])
-        .output();
-    let ok = matches!(&probe, Ok(out) if out.status.success());
-    if !ok {
-        let why = match probe {
-            // The last line of a traceback says what is missing.
-            Ok(out) => String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
-                .to_string(),
-            Err(err) => err.to_string(),
-        };
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI must have swiftsimio, yt and pynbody for {python}: {why}"
-        );
-        eprintln!("note: skipping the readers' checks, {python} cannot import them: {why}");
-    }
-    ok
-}
 
 /// `spmhd run` of `scene` with `sets`, into `dir`; the path of its last snapshot.
 fn run_scene(dir: &Path, scene: &str, sets: &[&str]) -> PathBuf {
@@ -119,7 +93,11 @@ fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
     assert_eq!(origin, [0.0; 3]);
 
     let python = python();
-    if !readers_available(&python) {
+    if !can_import(
+        &python,
+        "h5py, numpy, swiftsimio, yt, pynbody",
+        "the readers' checks",
+    ) {
         return;
     }
     let pictures = tmp.path().join("pictures");
@@ -180,7 +158,11 @@ fn swiftsimio_yt_and_pynbody_open_snapshots_as_written() {
 #[test]
 fn the_readme_python_example_plots_sod_against_the_exact_solution() {
     let python = python();
-    if !readers_available(&python) {
+    if !can_import(
+        &python,
+        "h5py, numpy, swiftsimio, yt, pynbody",
+        "the readers' checks",
+    ) {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
