@@ -1708,6 +1708,63 @@ async fn an_upload_is_kept_checked_and_held_while_a_job_needs_it() {
     let (status, _) = get(&app, &uri).await;
     assert_eq!(status, StatusCode::NOT_FOUND);
     assert!(!app.worker.upload_path(&id).exists());
+    // A submission checked before the delete and stored after it is not queued: the
+    // insert itself finds the upload gone.
+    let config: spmhd::spec::RunConfig =
+        serde_json::from_value(job["spec"].clone()).expect("a resolved specification");
+    let created = app
+        .store
+        .create_job_within(&config, None, 100, 100)
+        .await
+        .expect("store");
+    assert!(
+        matches!(created, spmhd::store::Created::SourceGone),
+        "{created:?}"
+    );
+}
+
+/// A finished job that a queued job branches from keeps its snapshots: deleting it is a
+/// 409 until the branch has left the queue.
+#[tokio::test]
+async fn a_job_a_queued_branch_starts_from_cannot_be_deleted() {
+    let app = app().await;
+    let (_, source) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let source = source["id"].as_str().expect("id").to_string();
+    // Its snapshot 0: a valid initial-conditions file.
+    let bytes = ic_file(|_, _| {});
+    let dir = app.worker.job_dir(&source);
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(dir.join("snapshot_0000.h5"), &bytes).expect("write");
+    use sha2::Digest;
+    let record = spmhd::driver::SnapshotRecord {
+        index: 0,
+        t_bits: 0.0f64.to_bits(),
+        file: "snapshot_0000.h5".into(),
+        bytes: bytes.len() as u64,
+        sha256: hex::encode(sha2::Sha256::digest(&bytes)),
+    };
+    app.store.add_snapshot(&source, &record).await.expect("add");
+    let (status, _) = post_json(&app, &format!("/v1/jobs/{source}/cancel"), "").await;
+    assert!(status.is_success(), "{status}");
+    let spec = json!({"scene": "custom", "t_end": 1.0,
+        "initial_conditions": {"job": source, "snapshot": 0}});
+    let (status, branch) = submit(&app, spec).await;
+    assert_eq!(status, StatusCode::CREATED, "{branch}");
+    let uri = format!("/v1/jobs/{source}");
+    let delete = || Request::delete(uri.as_str()).body(Body::empty()).unwrap();
+    let (status, body) = send(&app, delete()).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{body}");
+    assert_eq!(body["error"]["code"], "in_use");
+    assert!(app
+        .worker
+        .job_dir(&source)
+        .join("snapshot_0000.h5")
+        .exists());
+    let cancel = format!("/v1/jobs/{}/cancel", branch["id"].as_str().expect("id"));
+    let (status, _) = post_json(&app, &cancel, "").await;
+    assert!(status.is_success(), "{status}");
+    let (status, _) = send(&app, delete()).await;
+    assert_eq!(status, StatusCode::NO_CONTENT);
 }
 
 /// Jobs from initial conditions that cannot run are refused naming the field, and

@@ -62,6 +62,13 @@ pub async fn create(
                 retry_after_s: RETRY_QUEUE_S,
             })
         }
+        Created::SourceGone => {
+            return Err(ApiError::Spec(SpecError::new(
+                "unknown_initial_conditions",
+                "initial_conditions",
+                "the upload or job named was deleted while the job was submitted",
+            )))
+        }
         Created::QueueFull => {
             return Err(ApiError::TooManyRequests {
                 code: "queue_full",
@@ -250,6 +257,10 @@ pub async fn delete(
         Deleted::Deleted => Ok(StatusCode::NO_CONTENT),
         Deleted::NotFound => Err(ApiError::job_not_found(&id)),
         Deleted::NotFinished(status) => Err(conflict("not_finished", &id, status)),
+        Deleted::InUse => Err(ApiError::Conflict {
+            code: "in_use",
+            message: format!("job '{id}' holds the initial conditions of a queued or running job"),
+        }),
     }
 }
 

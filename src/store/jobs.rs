@@ -37,6 +37,16 @@ fn lease_until(lease: Duration) -> i64 {
     now_ms() + lease.as_millis() as i64
 }
 
+/// A specification's initial conditions still exist: the upload or job it names (it
+/// binds the specification's JSON four times). Checked in the insert itself, so that a
+/// source deleted after the API checked it is not queued for a worker to miss.
+const SOURCE_EXISTS: &str = "(json_extract(?, '$.initial_conditions.upload') IS NULL \
+       OR EXISTS (SELECT 1 FROM uploads \
+         WHERE uploads.id = json_extract(?, '$.initial_conditions.upload'))) \
+     AND (json_extract(?, '$.initial_conditions.job') IS NULL \
+       OR EXISTS (SELECT 1 FROM jobs AS source \
+         WHERE source.id = json_extract(?, '$.initial_conditions.job')))";
+
 impl Store {
     /// Queues a new job running `config`, owned by the token named `owner` (`None`: a
     /// server without tokens).
@@ -54,6 +64,9 @@ impl Store {
             Created::QueueFull | Created::OwnerQueueFull => {
                 Err(StoreError::Encode("the queue is full".into()))
             }
+            Created::SourceGone => Err(StoreError::Encode(
+                "the initial conditions named no longer exist".into(),
+            )),
         }
     }
 
@@ -73,20 +86,37 @@ impl Store {
              SELECT ?, 'queued', ?, ?, ? \
              WHERE (SELECT COUNT(*) FROM jobs WHERE status = 'queued') < ? \
                AND (SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND owner IS ?) < ? \
+               AND {SOURCE_EXISTS} \
              RETURNING {JOB_COLUMNS}"
         );
+        let spec = to_json(config)?;
         let row: Option<JobRow> = sqlx::query_as(&sql)
             .bind(&id)
-            .bind(to_json(config)?)
+            .bind(&spec)
             .bind(now_ms())
             .bind(owner)
             .bind(i64::from(max_queued))
             .bind(owner)
             .bind(i64::from(max_queued_per_owner))
+            .bind(&spec)
+            .bind(&spec)
+            .bind(&spec)
+            .bind(&spec)
             .fetch_optional(&self.pool)
             .await?;
         if let Some(row) = row {
             return Ok(Created::Job(Box::new(row.try_into()?)));
+        }
+        let source_exists: Option<(i64,)> =
+            sqlx::query_as(&format!("SELECT 1 WHERE {SOURCE_EXISTS}"))
+                .bind(&spec)
+                .bind(&spec)
+                .bind(&spec)
+                .bind(&spec)
+                .fetch_optional(&self.pool)
+                .await?;
+        if source_exists.is_none() {
+            return Ok(Created::SourceGone);
         }
         let usage = self.usage(owner).await?;
         Ok(if usage.jobs_queued >= i64::from(max_queued_per_owner) {
@@ -514,11 +544,17 @@ impl Store {
         Ok(row.is_some_and(|(c,)| c))
     }
 
-    /// Deletes a finished job with its rows (the caller removes its files).
+    /// Deletes a finished job with its rows (the caller removes its files), unless a
+    /// queued or running job starts from one of its snapshots: one statement, as for
+    /// uploads, so that no branch can be queued between the check and the delete.
     pub async fn delete_finished(&self, id: &str) -> Result<Deleted, StoreError> {
         let done = sqlx::query(
-            "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled')",
+            "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled') \
+             AND NOT EXISTS (SELECT 1 FROM jobs AS branch \
+               WHERE branch.status IN ('queued', 'running') \
+               AND json_extract(branch.spec, '$.initial_conditions.job') = ?)",
         )
+        .bind(id)
         .bind(id)
         .execute(&self.pool)
         .await?;
@@ -526,6 +562,7 @@ impl Store {
             return Ok(Deleted::Deleted);
         }
         Ok(match self.get_job(id).await? {
+            Some(job) if job.status.is_final() => Deleted::InUse,
             Some(job) => Deleted::NotFinished(job.status),
             None => Deleted::NotFound,
         })

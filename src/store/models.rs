@@ -277,6 +277,8 @@ pub enum Created {
     QueueFull,
     /// The owner has as many jobs queued as its quota allows.
     OwnerQueueFull,
+    /// The upload or job its `initial_conditions` name was deleted after it was checked.
+    SourceGone,
 }
 
 /// What one owner holds, for quotas and `/v1/limits`.
@@ -319,6 +321,8 @@ pub enum Deleted {
     Deleted,
     NotFound,
     NotFinished(JobStatus),
+    /// A queued or running job starts from one of its snapshots.
+    InUse,
 }
 
 /// What `cancel` found.
