@@ -126,7 +126,7 @@ proptest! {
         match RunSpec::from_value(spec).and_then(|s| s.resolve(&limits)) {
             Ok(c) => {
                 prop_assert!(c.courant >= spec::bounds::FACTOR_MIN);
-                prop_assert!(spec::snapshot_count(c.t_end, c.snapshot_interval) <= 1_000.0);
+                prop_assert!(spec::snapshot_count(0.0, c.t_end, c.snapshot_interval) <= 1_000.0);
             }
             Err(e) => prop_assert!(!e.code.is_empty()),
         }

@@ -561,3 +561,30 @@ f.close()
     let s = spmhd::ic::inspect(&tmp.path().join("deep.h5"), 1000).expect("read");
     assert_eq!(s.particles, 8);
 }
+
+/// The snapshot limit counts the snapshots a branch writes, from where it starts: a
+/// branch from t = 0.1 to 0.15 every 1e-4 writes about 500 (accepted, though 0.15 / 1e-4
+/// from t = 0 would be 1,500 of the limit's 1,000), every 4e-5 about 1,250 (refused).
+#[test]
+fn a_branch_counts_its_snapshots_from_its_start() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let base = json!({"scene": "sod", "dim": 1, "resolution": 64, "snapshot_interval": 0.05,
+        "t_end": 0.1});
+    run(&resolve(base.clone()), &tmp.path().join("short"), None);
+    let from = snapshots(&tmp.path().join("short")).pop().expect("t = 0.1");
+    let branch = |interval: f64| {
+        let mut spec = base.clone();
+        spec["t_end"] = json!(0.15);
+        spec["snapshot_interval"] = json!(interval);
+        spec["initial_conditions"] = json!({"job": "short", "snapshot": 2});
+        resolve_found(spec, &from)
+    };
+    assert!(branch(1e-4).is_ok(), "{:?}", branch(1e-4));
+    let e = branch(4e-5).expect_err("too many snapshots");
+    assert_eq!(e.field, "snapshot_interval", "{e}");
+    assert_eq!(
+        Limits::default().max_snapshots,
+        1000,
+        "the figures above assume it"
+    );
+}

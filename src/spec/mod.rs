@@ -462,7 +462,7 @@ impl RunSpec {
         }
         let snapshot_interval = self.snapshot_interval.unwrap_or(d.snapshot_interval);
         positive("snapshot_interval", snapshot_interval)?;
-        check_snapshot_count(t_end, snapshot_interval, limits)?;
+        check_snapshot_count(start.time.unwrap_or(0.0), t_end, snapshot_interval, limits)?;
 
         let mut params: BTreeMap<String, f64> = scene
             .params()
@@ -626,20 +626,27 @@ fn check_lattice_size(resolution: u32, dim: u8, limits: &Limits) -> Result<(), S
     Ok(())
 }
 
-/// The snapshots a run writes: one at t = 0, one every interval, one at `t_end`.
-pub fn snapshot_count(t_end: f64, snapshot_interval: f64) -> f64 {
-    (t_end / snapshot_interval).ceil() + 1.0
+/// The snapshots a run from `t0` writes, at most: one at its start, one at each multiple
+/// of the interval after it, one at `t_end` (a start between multiples adds one).
+pub fn snapshot_count(t0: f64, t_end: f64, snapshot_interval: f64) -> f64 {
+    let off_grid = if t0 > 0.0 { 1.0 } else { 0.0 };
+    ((t_end - t0) / snapshot_interval).ceil() + 1.0 + off_grid
 }
 
-fn check_snapshot_count(t_end: f64, interval: f64, limits: &Limits) -> Result<(), SpecError> {
-    let n = snapshot_count(t_end, interval);
+fn check_snapshot_count(
+    t0: f64,
+    t_end: f64,
+    interval: f64,
+    limits: &Limits,
+) -> Result<(), SpecError> {
+    let n = snapshot_count(t0, t_end, interval);
     // Compared as f64: the ratio of two user numbers may be anything up to infinity.
     if n > limits.max_snapshots as f64 {
         return Err(SpecError::invalid(
             "snapshot_interval",
             format!(
-                "t_end / snapshot_interval asks for {n:.0} snapshots, more than the limit \
-                 of {}",
+                "(t_end - start) / snapshot_interval asks for {n:.0} snapshots, more than the \
+                 limit of {}",
                 limits.max_snapshots
             ),
         ));
