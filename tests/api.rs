@@ -310,6 +310,8 @@ async fn lists_are_newest_first_and_paginate() {
         ("/v1/jobs?limit=0", "limit"),
         ("/v1/jobs?limit=501", "limit"),
         ("/v1/jobs?limit=ten", "limit"),
+        ("/v1/jobs?limit=%2B5", "limit"),
+        ("/v1/jobs?limit=05", "limit"),
         ("/v1/jobs?cursor=zzz", "cursor"),
     ] {
         let (s, b) = get(&app, uri).await;

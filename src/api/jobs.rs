@@ -179,10 +179,9 @@ fn list_query(p: &ListParams) -> Result<ListQuery, ApiError> {
         .map_err(|e| ApiError::bad_query("status", e))?;
     let limit = match p.limit.as_deref() {
         None => DEFAULT_LIMIT,
-        Some(text) => text
-            .parse::<u32>()
-            .ok()
-            .filter(|n| (1..=MAX_LIMIT).contains(n))
+        Some(text) => super::extract::canonical_u64(text, u64::from(MAX_LIMIT))
+            .and_then(|n| u32::try_from(n).ok())
+            .filter(|&n| n >= 1)
             .ok_or_else(|| {
                 ApiError::bad_query("limit", format!("must be an integer in 1..={MAX_LIMIT}"))
             })?,
