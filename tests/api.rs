@@ -23,6 +23,8 @@ struct App {
     router: Router,
     store: Store,
     worker: WorkerHandle,
+    /// The state's cap on Phantom exports converted at once.
+    exports: Arc<tokio::sync::Semaphore>,
     _dir: tempfile::TempDir,
 }
 
@@ -39,11 +41,13 @@ async fn app_with(limits: Limits) -> App {
         Arc::new(DriverRunner),
         config,
     );
-    let router = api::router(AppState::new(worker.clone(), limits));
+    let state = AppState::new(worker.clone(), limits);
+    let exports = state.exports.clone();
     App {
-        router,
+        router: api::router(state),
         store,
         worker,
+        exports,
         _dir: dir,
     }
 }
@@ -565,6 +569,39 @@ async fn place_real_snapshot(app: &App, id: &str, mass_3: f64) -> String {
     };
     app.store.add_snapshot(id, &record).await.expect("add");
     written.sha256
+}
+
+/// Phantom exports hold a snapshot and its dump in memory while they convert: beyond
+/// `MAX_EXPORTS` at once a request is a 429 with Retry-After, and served again once one
+/// finishes. The HDF5 download is not held back.
+#[tokio::test]
+async fn phantom_exports_beyond_the_cap_are_429_until_one_finishes() {
+    let app = app().await;
+    let (_, job) = submit(&app, json!({"scene": "sod", "resolution": 50})).await;
+    let id = job["id"].as_str().expect("id");
+    place_real_snapshot(&app, id, 0.5).await;
+    let href = format!("/v1/jobs/{id}/snapshots/0");
+    let phantom = || {
+        Request::get(format!("{href}?format=phantom"))
+            .body(Body::empty())
+            .expect("req")
+    };
+    let busy = app
+        .exports
+        .clone()
+        .acquire_many_owned(spmhd::api::snapshots::MAX_EXPORTS as u32)
+        .await
+        .expect("permits");
+    let (status, headers, body) = send_for_headers(&app, phantom()).await;
+    assert_eq!(status, StatusCode::TOO_MANY_REQUESTS, "{body}");
+    assert_eq!(body["error"]["code"], "busy");
+    assert!(headers.contains_key(header::RETRY_AFTER));
+    let hdf5 = Request::get(href.as_str())
+        .body(Body::empty())
+        .expect("req");
+    assert_eq!(send_for_headers(&app, hdf5).await.0, StatusCode::OK);
+    drop(busy);
+    assert_eq!(send_for_headers(&app, phantom()).await.0, StatusCode::OK);
 }
 
 #[tokio::test]

@@ -94,6 +94,9 @@ pub struct AppState {
     pub service: ServiceLimits,
     /// Open SSE streams, against their caps.
     pub streams: events::Streams,
+    /// Phantom exports being converted, at most `snapshots::MAX_EXPORTS` at once: each
+    /// holds its snapshot and its dump in memory.
+    pub exports: std::sync::Arc<tokio::sync::Semaphore>,
 }
 
 impl AppState {
@@ -117,6 +120,7 @@ impl AppState {
             limits: service.spec,
             service,
             streams: events::Streams::default(),
+            exports: std::sync::Arc::new(tokio::sync::Semaphore::new(snapshots::MAX_EXPORTS)),
         }
     }
 

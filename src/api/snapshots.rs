@@ -30,6 +30,11 @@ enum DownloadFormat {
 }
 
 /// The values of `?format=`, as the 400 for another one lists them.
+/// Phantom exports converted at once; a request beyond them is a 429 to retry in
+/// `EXPORT_RETRY_S`.
+pub const MAX_EXPORTS: usize = 2;
+const EXPORT_RETRY_S: u64 = 2;
+
 const FORMAT_VALUES: &str = "hdf5 (the default) or phantom";
 
 /// Bumped whenever the Phantom writer's bytes for one snapshot change, so that the
@@ -90,6 +95,13 @@ pub async fn download(
     let snap = s.store.get_snapshot(&id, n).await?.ok_or_else(not_found)?;
     let path = s.worker.job_dir(&id).join(&snap.path);
     if format == DownloadFormat::Phantom {
+        let Ok(_converting) = s.exports.clone().try_acquire_owned() else {
+            return Err(ApiError::TooManyRequests {
+                code: "busy",
+                message: format!("{MAX_EXPORTS} Phantom exports are being converted; retry"),
+                retry_after_s: EXPORT_RETRY_S,
+            });
+        };
         return download_phantom(path, n, &snap, &headers, not_found()).await;
     }
     // A job deleted between the row and the open leaves no file: that is a 404, as a
