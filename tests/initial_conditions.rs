@@ -391,13 +391,7 @@ fn orbits_about_a_point_mass_keep_their_radius_and_angular_momentum() {
     let centre = [2.0, 2.0, 2.0];
     let gm: f64 = 1.0;
     // A unit normal tilted to every axis, and two unit vectors in its plane.
-    let n = [1.0, 2.0, 3.0].map(|c: f64| c / 14f64.sqrt());
-    let e1 = [2.0, -1.0, 0.0].map(|c: f64| c / 5f64.sqrt());
-    let e2 = [
-        n[1] * e1[2] - n[2] * e1[1],
-        n[2] * e1[0] - n[0] * e1[2],
-        n[0] * e1[1] - n[1] * e1[0],
-    ];
+    let [n, e1, e2] = spmhd::scenes::keplerian_ring::tilted_frame();
     let (mut x, mut v) = (Vec::new(), Vec::new());
     let r: f64 = 1.0;
     let count = 64;

@@ -25,6 +25,8 @@ use serde_json::Value;
 
 /// The runs' h-rho tolerance (the specification's default `h_tolerance`).
 const H_TOLERANCE: f64 = 1e-4;
+/// What the Python side of these checks imports.
+const MODULES: &str = "sarracen, h5py, numpy";
 /// What the doubles of the dump may differ by from the snapshot's.
 const DOUBLE_TOL: f64 = 1e-12;
 /// What values kept in single precision (h, rho) may differ by, relatively.
@@ -168,7 +170,7 @@ fn assert_report(report: &Value, dim: u64, mhd: bool) {
 #[test]
 fn sarracen_and_splash_read_a_3d_sod_export() {
     let python = python();
-    if !can_import(&python, "sarracen, h5py, numpy", "the Phantom export check") {
+    if !can_import(&python, MODULES, "the Phantom export check") {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
@@ -192,7 +194,7 @@ fn sarracen_and_splash_read_a_3d_sod_export() {
 #[test]
 fn sarracen_and_splash_read_a_2d_mhd_export() {
     let python = python();
-    if !can_import(&python, "sarracen, h5py, numpy", "the Phantom export check") {
+    if !can_import(&python, MODULES, "the Phantom export check") {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");

@@ -160,8 +160,8 @@ fn the_readme_python_example_plots_sod_against_the_exact_solution() {
     let python = python();
     if !can_import(
         &python,
-        "h5py, numpy, swiftsimio, yt, pynbody",
-        "the readers' checks",
+        "h5py, numpy, matplotlib, swiftsimio",
+        "the README's Python example",
     ) {
         return;
     }

@@ -112,6 +112,11 @@ impl ParticleState {
         self.x.len()
     }
 
+    /// Whether particle `i` is held fixed (a wall); a state without flags has none.
+    pub fn is_fixed(&self, i: usize) -> bool {
+        self.fixed.get(i).copied().unwrap_or(false)
+    }
+
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }

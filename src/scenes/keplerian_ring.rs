@@ -47,16 +47,12 @@ const PARAMS: &[Param] = &[
     },
 ];
 
-/// The unit normal of the ring's plane and two unit vectors in it: tilted to every axis.
-fn frame() -> [[f64; 3]; 3] {
+/// The unit normal n of the ring's plane and two unit vectors in it, e1 and e2 = n x e1:
+/// tilted to every axis (the tests' orbits use it too).
+pub fn tilted_frame() -> [[f64; 3]; 3] {
     let n = [1.0, 2.0, 3.0].map(|c: f64| c / 14f64.sqrt());
     let e1 = [2.0, -1.0, 0.0].map(|c: f64| c / 5f64.sqrt());
-    let e2 = [
-        n[1] * e1[2] - n[2] * e1[1],
-        n[2] * e1[0] - n[0] * e1[2],
-        n[0] * e1[1] - n[1] * e1[0],
-    ];
-    [n, e1, e2]
+    [n, e1, crate::engine::vec::cross3(&n, &e1)]
 }
 
 /// The cross-section's lattice points (s, z) within the tube, and the particles of each
@@ -149,7 +145,7 @@ impl Scene for KeplerianRing {
         Ok(())
     }
     fn setup(&self, config: &RunConfig) -> InitialConditions {
-        let [n, e1, e2] = frame();
+        let [n, e1, e2] = tilted_frame();
         let dx = 2.0 * config.param("width") * R0 / config.resolution as f64;
         let cs = (GM / R0).sqrt() / config.param("mach");
         let gamma = super::gamma(config);
@@ -205,7 +201,7 @@ impl Scene for KeplerianRing {
         }
         let norm = l.iter().map(|c| c * c).sum::<f64>().sqrt();
         let start = start_radius(config);
-        let n = frame()[0];
+        let n = tilted_frame()[0];
         let cos = (l.iter().zip(&n).map(|(a, b)| a * b).sum::<f64>() / norm).clamp(-1.0, 1.0);
         BTreeMap::from([
             (

@@ -94,7 +94,7 @@ pub fn magnetic_energy(s: &ParticleState, rho0: f64) -> Option<f64> {
     let has_rho = s.rho.len() == s.len();
     Some(
         (0..s.len())
-            .filter(|&i| !s.fixed.get(i).copied().unwrap_or(false))
+            .filter(|&i| !s.is_fixed(i))
             .map(|i| {
                 let rho = if has_rho { s.rho[i] } else { rho0 };
                 s.m[i] * norm2(&s.b[i]) / (2.0 * rho)

@@ -235,7 +235,7 @@ impl Scene for RayleighTaylor {
 fn mode_velocity(s: &ParticleState) -> Option<f64> {
     let (k, m) = (wavenumber(), mode());
     let (mut num, mut den) = (0.0, 0.0);
-    for i in (0..s.len()).filter(|&i| !s.fixed.get(i).copied().unwrap_or(false)) {
+    for i in (0..s.len()).filter(|&i| !s.is_fixed(i)) {
         let phi = m.w(s.x[i][1]) * (k * s.x[i][0]).cos();
         num += s.m[i] * phi * s.v[i][1];
         den += s.m[i] * phi * phi;
