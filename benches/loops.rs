@@ -130,22 +130,24 @@ fn loops(c: &mut Criterion) {
     let mut out = vec![ForceOut::<3>::default(); n];
     let all_active = vec![true; n];
     // Hydro: the MHD inputs are empty, as in a hydro run.
-    let no_mhd = forces::MhdPass {
-        input: &[],
-        params: &forces::mhd::MhdParams::default(),
+    let pass = forces::Pass {
+        space: &set.space,
+        hmax: tree.hmax(),
+        lists: &lists,
+        input: &input,
+        diss: &diss,
+        mhd: forces::MhdPass {
+            input: &[],
+            params: &forces::mhd::MhdParams::default(),
+        },
     };
     let scratch = Pool::default();
     g.bench_function("forces", |b| {
         b.iter(|| {
             forces::compute::<3, M4, true, false>(
-                &set.space,
-                tree.hmax(),
-                &lists,
-                &input,
+                &pass,
                 &p.fixed,
                 &all_active,
-                &diss,
-                &no_mhd,
                 &mut out,
                 &mut [],
                 &scratch,

@@ -1,11 +1,18 @@
 //! The force pass: for each particle a, visit its neighbours (every b with
 //! r_ab < R max(h_a, h_b), taken from the step's candidate lists) and add up the pair
-//! terms of `hydro`.
+//! terms of `hydro` and, in MHD runs, of `mhd`.
+//!
+//! One gather serves both: the interacting neighbours are found from x and h alone
+//! (`blocks::Interacting`), their other inputs copied by field in blocks of 64
+//! (`blocks::Columns`), the pair functions evaluated over a block in a loop without
+//! branches (`pair_terms`), and the block's terms added in `simd::sum`'s lanes. The
+//! magnetic columns and terms are compiled into the MHD instantiation alone.
 //!
 //! This is a gather loop: rayon splits over a, each a reads its neighbours and writes
-//! only itself, so there are no races, and the summation order, fixed by the tree's walk
-//! (and, in the hydro pass, by `simd::sum`'s lanes), is the same on any number of threads.
+//! only itself, so there are no races, and the summation order, fixed by the lists and
+//! by `simd::sum`'s lanes, is the same on any number of threads.
 
+mod blocks;
 pub mod hydro;
 pub mod mhd;
 
@@ -14,9 +21,11 @@ use rayon::prelude::*;
 use super::density::KernelScale;
 use super::kernel::Kernel;
 use super::neighbours::Lists;
-use super::pool::{column, Pool};
+use super::pool::Pool;
 use super::simd;
 use super::space::Space;
+pub use blocks::Scratch;
+use blocks::{Columns, Rows, Terms, BLOCK};
 use hydro::{Dissipation, ForceIn, Pair};
 use mhd::{MhdIn, MhdParams};
 
@@ -46,60 +55,61 @@ pub struct MhdOut {
     pub a: [f64; 3],
     pub db_dt: [f64; 3],
     pub div_b: f64,
-    /// |grad B|, the Frobenius norm of dB_i/dx_j, for the resistivity switch.
+    /// |grad B|, the Frobenius norm of dB_i/dx_j, for the resistivity switch (zero
+    /// unless the switch is on).
     pub grad_b: f64,
 }
 
-/// The magnetic inputs of the force pass; empty slices for hydro runs.
+/// The magnetic inputs of the force pass; an empty slice for hydro runs.
 pub struct MhdPass<'a> {
     pub input: &'a [MhdIn],
     pub params: &'a MhdParams,
 }
 
-/// Computes accelerations and energy rates (and, with `MHD`, the magnetic rates) for
-/// every `active` particle not held fixed (zero for fixed ones); the outputs of inactive
-/// particles (block timesteps) are left as they were. `mout` is empty unless `MHD`.
-/// `hmax` bounds every particle's h.
-#[allow(clippy::too_many_arguments)]
+/// What every particle's gather reads.
+pub struct Pass<'a, const D: usize> {
+    pub space: &'a Space<D>,
+    /// The largest h of any particle: pairs interact within R hmax at most.
+    pub hmax: f64,
+    pub lists: &'a Lists<D>,
+    pub input: &'a [ForceIn<D>],
+    pub diss: &'a Dissipation,
+    pub mhd: MhdPass<'a>,
+}
+
+/// Computes accelerations and energy rates (and, with `MHD`, the magnetic rates into
+/// `mout`) for every `active` particle not held fixed (zero for fixed ones); the
+/// outputs of inactive particles (block timesteps) are left as they were. `mout` is
+/// empty unless `MHD`.
 pub fn compute<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
-    space: &Space<D>,
-    hmax: f64,
-    lists: &Lists<D>,
-    input: &[ForceIn<D>],
+    pass: &Pass<D>,
     fixed: &[bool],
     active: &[bool],
-    diss: &Dissipation,
-    mhd: &MhdPass,
     out: &mut [ForceOut<D>],
     mout: &mut [MhdOut],
     scratch: &Pool<Scratch<D>>,
 ) {
+    let one = |s: &mut Scratch<D>, a: usize| {
+        if fixed[a] {
+            Default::default()
+        } else {
+            gather::<D, K, COND, MHD>(pass, a, s)
+        }
+    };
     if MHD {
         out.par_iter_mut()
             .zip(mout.par_iter_mut())
             .enumerate()
             .filter(|(a, _)| active[*a])
-            .for_each(|(a, (o, m))| {
-                (*o, *m) = if fixed[a] {
-                    Default::default()
-                } else {
-                    gather_mhd::<D, K, COND>(a, space, lists, input, diss, mhd)
-                }
-            });
+            .for_each_init(
+                || scratch.lend(),
+                |lent, (a, (o, m))| (*o, *m) = one(lent, a),
+            );
     } else {
         out.par_iter_mut()
             .enumerate()
             .filter(|(a, _)| active[*a])
-            .for_each_init(
-                || scratch.lend(),
-                |lent, (a, o)| {
-                    *o = if fixed[a] {
-                        ForceOut::default()
-                    } else {
-                        gather_hydro::<D, K, COND>(a, space, hmax, lists.of(a), input, diss, lent)
-                    }
-                },
-            );
+            .for_each_init(|| scratch.lend(), |lent, (a, o)| *o = one(lent, a).0);
     }
 }
 
@@ -128,281 +138,43 @@ fn geometry<const D: usize, K: Kernel>(
     }
 }
 
-/// The geometry of the pair (a, b) and whether it interacts (`interacts`). For a pair
-/// that does not, r is taken as 1 so that the terms stay finite: they are then discarded.
+/// Particle a's side of the pair loop, and the run's constants, by value: read through
+/// one reference argument, which the compiler knows no store of the loop overlaps (read
+/// through references held in it, they could be, and the loop would stay scalar).
+struct Own<const D: usize> {
+    input: ForceIn<D>,
+    field: MhdIn,
+    diss: Dissipation,
+    mhd: MhdParams,
+}
+
+/// The pair terms of particle a with the neighbours at `rows` and in `columns`, in a
+/// loop without branches: `hydro::force_pair`, and with `MHD` `mhd::mhd_pair`.
 #[inline(always)]
-fn pair_of<const D: usize, K: Kernel>(
-    space: &Space<D>,
-    pa: &ForceIn<D>,
-    pb: &ForceIn<D>,
-) -> (bool, Pair<D>) {
-    let dx = space.separation(&pa.x, &pb.x);
-    let r2 = super::vec::norm2(&dx);
-    let counts = interacts::<K>(r2, pa.h, pb.h);
-    let r = if counts { r2.sqrt() } else { 1.0 };
-    (counts, geometry::<D, K>(&dx, r, &pa.scale, &pb.scale))
-}
-
-/// m, rho, pressure, cs, u, alpha, 1/(Omega rho^2), 1/h, sigma/h^d: the scalar fields of
-/// `ForceIn` that the pair terms read, as `Columns` holds them.
-const SCALARS: usize = 9;
-
-/// Neighbours per block of the hydro sums. Every field that `Columns::load` copies sits at
-/// a fixed offset from one address, so that its stores need no column pointers (one
-/// growable column per field needs more pointers than there are registers, reloaded every
-/// row; `Interacting::find` writes D + 2 growable columns, which fit). A multiple of
-/// `simd::sum`'s lanes, so that sums carried from block to block are those of one sum
-/// over all the terms.
-const BLOCK: usize = 64;
-const _: () = assert!(
-    BLOCK.is_multiple_of(simd::LANES),
-    "blocks must hold whole lanes"
-);
-
-/// A job's working space for the hydro sums of a particle (lent from the engine's pool):
-/// its interacting neighbours, a block of their inputs copied out by field, and the pair
-/// terms the pair loop leaves.
-pub struct Scratch<const D: usize> {
-    found: Interacting<D>,
-    columns: Box<Columns<D>>,
-    terms: Box<Terms<D>>,
-}
-
-impl<const D: usize> Default for Scratch<D> {
-    fn default() -> Self {
-        Scratch {
-            found: Interacting::default(),
-            columns: Box::new(Columns {
-                v: [[0.0; BLOCK]; D],
-                scalars: [[0.0; BLOCK]; SCALARS],
-                len: 0,
-            }),
-            terms: Box::new(Terms {
-                dv_dt: [[0.0; BLOCK]; D],
-                du_dt: [0.0; BLOCK],
-                v_sig: [0.0; BLOCK],
-            }),
-        }
-    }
-}
-
-impl<const D: usize> Scratch<D> {
-    /// The sums over the `found` interacting rows of `Interacting::find`, block by block:
-    /// their inputs copied by field (`Columns::load`), the pair terms by `pair_loop`, then
-    /// the block's terms added in `simd::sum`'s order.
-    #[inline(always)]
-    fn sum_blocks(
-        &mut self,
-        found: usize,
-        input: &[ForceIn<D>],
-        mut pair_loop: impl FnMut(&Rows<D>, &Columns<D>, &mut Terms<D>),
-    ) -> ForceOut<D> {
-        let mut sums = Sums::default();
-        for start in (0..found).step_by(BLOCK) {
-            self.columns
-                .load(&self.found, start..found.min(start + BLOCK), input);
-            pair_loop(&self.found.rows(start), &self.columns, &mut self.terms);
-            sums.add(&self.terms, self.columns.len);
-        }
-        sums.total()
-    }
-}
-
-/// The pair terms of a block by field (`ForceTerm`'s fields as columns), so that the
-/// pair loop's stores and the sums' loads are of contiguous memory.
-struct Terms<const D: usize> {
-    dv_dt: [[f64; BLOCK]; D],
-    du_dt: [f64; BLOCK],
-    v_sig: [f64; BLOCK],
-}
-
-/// The inputs of up to `BLOCK` interacting neighbours of one particle a by field
-/// (structure of arrays), so that the pair loop reads contiguous columns and vectorises.
-/// Their separations are read where `Interacting` left them (`Rows`).
-struct Columns<const D: usize> {
-    v: [[f64; BLOCK]; D],
-    /// The scalar fields, in the order of `SCALARS`.
-    scalars: [[f64; BLOCK]; SCALARS],
-    /// How many neighbours the block holds.
-    len: usize,
-}
-
-/// The candidates of one particle a that interact with it, in the candidates' order:
-/// their indices and separations from a by field. The columns grow to whole blocks of
-/// the longest list seen and never shrink, so that every block is a fixed-size array.
-struct Interacting<const D: usize> {
-    index: Vec<u32>,
-    /// x_a - x_b, the minimum image: positions enter the pair terms only through it.
-    dx: [Vec<f64>; D],
-    r2: Vec<f64>,
-}
-
-/// One block of `Interacting`'s separations, as the pair loop reads them.
-struct Rows<'a, const D: usize> {
-    dx: [&'a [f64; BLOCK]; D],
-    r2: &'a [f64; BLOCK],
-}
-
-impl<const D: usize> Default for Interacting<D> {
-    fn default() -> Self {
-        Interacting {
-            index: column(),
-            dx: std::array::from_fn(|_| column()),
-            r2: column(),
-        }
-    }
-}
-
-impl<const D: usize> Interacting<D> {
-    /// Keeps those of `candidates` that interact with `pa` and returns how many: each
-    /// candidate's index, separation and r^2 are written at the next free row, and the
-    /// row is kept only if the pair interacts, with no branch on which ones do. About a
-    /// fifth of the lists' candidates do not: the lists reach 1.1 R max(h_a, h_b) with the
-    /// h and positions of their build (this step's start, or an earlier step's where a
-    /// leaf kept its lists), the pairs R max(h_a, h_b) with the new. Only the candidates'
-    /// x and h are read here; the other inputs are copied for the rows kept alone
-    /// (`Columns::load`).
-    ///
-    /// With `PLAIN` the separations are plain differences, which `Space::inside_by`
-    /// allows for a particle far enough from the periodic faces; otherwise the rounded
-    /// minimum image, which has no comparison to mispredict and whose bits are
-    /// `Space::separation`'s for every pair that interacts (closer than R hmax, which
-    /// `Engine::check_support` keeps below half a period; the two could differ only
-    /// within rounding of half a period).
-    #[inline(always)]
-    fn find<K: Kernel, const PLAIN: bool>(
-        &mut self,
-        space: &Space<D>,
-        pa: &ForceIn<D>,
-        candidates: &[u32],
-        input: &[ForceIn<D>],
-    ) -> usize {
-        // Inside `simd::wide`, so that the rounding is one instruction, not a call.
-        simd::wide(
-            #[inline(always)]
-            || {
-                let n = candidates.len();
-                let whole = n.next_multiple_of(BLOCK);
-                if self.r2.len() < whole {
-                    self.index.resize(whole, 0);
-                    for column in self.dx.iter_mut().chain([&mut self.r2]) {
-                        column.resize(whole, 0.0);
-                    }
-                }
-                // Slices of length n, so that one test of the row bounds every store.
-                let (index, r2s) = (&mut self.index[..n], &mut self.r2[..n]);
-                let dxs = self.dx.each_mut().map(|column| &mut column[..n]);
-                let mut row = 0;
-                for &b in candidates {
-                    let p = &input[b as usize];
-                    let dx = if PLAIN {
-                        super::vec::sub(&pa.x, &p.x)
-                    } else {
-                        space.separation_rounded(&pa.x, &p.x)
-                    };
-                    let r2 = super::vec::norm2(&dx);
-                    // At most one row per candidate read: row < n.
-                    assert!(row < n);
-                    index[row] = b;
-                    for k in 0..D {
-                        dxs[k][row] = dx[k];
-                    }
-                    r2s[row] = r2;
-                    row += usize::from(interacts::<K>(r2, pa.h, p.h));
-                }
-                row
-            },
-        )
-    }
-
-    /// The block of separations from row `start`, a multiple of `BLOCK` below the
-    /// number found.
-    #[inline(always)]
-    fn rows(&self, start: usize) -> Rows<'_, D> {
-        fn block(column: &[f64], start: usize) -> &[f64; BLOCK] {
-            column[start..start + BLOCK]
-                .try_into()
-                .expect("a block of BLOCK rows")
-        }
-        Rows {
-            dx: self.dx.each_ref().map(|column| block(column, start)),
-            r2: block(&self.r2, start),
-        }
-    }
-}
-
-impl<const D: usize> Columns<D> {
-    /// Copies into the block the inputs of the interacting neighbours `rows` of `found`
-    /// (at most `BLOCK` of them).
-    #[inline(always)]
-    fn load(&mut self, found: &Interacting<D>, rows: std::ops::Range<usize>, input: &[ForceIn<D>]) {
-        let len = rows.len();
-        for (row, &b) in found.index[rows].iter().enumerate() {
-            let p = &input[b as usize];
-            for k in 0..D {
-                self.v[k][row] = p.v[k];
-            }
-            let fields = [
-                p.m,
-                p.rho,
-                p.pressure,
-                p.cs,
-                p.u,
-                p.alpha,
-                p.inv_omega_rho2,
-                p.scale.hinv,
-                p.scale.w_scale,
-            ];
-            for (column, value) in self.scalars.iter_mut().zip(fields) {
-                column[row] = value;
-            }
-        }
-        self.len = len;
-    }
-
-    /// Neighbour j's inputs (but `x` and `h`, which the pair terms do not read).
-    #[inline(always)]
-    fn get(&self, j: usize) -> ForceIn<D> {
-        let f = &self.scalars;
-        ForceIn {
-            x: [0.0; D],
-            v: std::array::from_fn(|k| self.v[k][j]),
-            m: f[0][j],
-            h: 0.0,
-            rho: f[1][j],
-            pressure: f[2][j],
-            cs: f[3][j],
-            u: f[4][j],
-            alpha: f[5][j],
-            inv_omega_rho2: f[6][j],
-            scale: KernelScale {
-                hinv: f[7][j],
-                w_scale: f[8][j],
-            },
-        }
-    }
-}
-
-/// The pair terms of particle `pa` with the neighbours at `rows` and in `columns`, in a
-/// loop without branches.
-#[inline(always)]
-fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
-    pa: &ForceIn<D>,
-    diss: &Dissipation,
+fn pair_terms<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
+    own: &Own<D>,
     rows: &Rows<D>,
     columns: &Columns<D>,
     terms: &mut Terms<D>,
 ) {
+    let pa = &own.input;
     // The bound tells the compiler that j < BLOCK: no bounds checks on the columns.
     for j in 0..columns.len.min(BLOCK) {
         let pb = columns.get(j);
         let dx = std::array::from_fn(|k| rows.dx[k][j]);
         let g = geometry::<D, K>(&dx, rows.r2[j].sqrt(), &pa.scale, &pb.scale);
-        let t = hydro::force_pair::<D, COND>(pa, &pb, &g, diss);
+        let t = hydro::force_pair::<D, COND>(pa, &pb, &g, &own.diss);
+        let mut du_dt = t.du_dt;
+        if MHD {
+            let mb = columns.field.get(j);
+            let m = mhd::mhd_pair::<D>(pa, &pb, &own.field, &mb, &g, &own.mhd);
+            terms.field.store(j, &m, &g.rhat);
+            du_dt += m.du_dt;
+        }
         for k in 0..D {
             terms.dv_dt[k][j] = t.dv_dt[k];
         }
-        terms.du_dt[j] = t.du_dt;
+        terms.du_dt[j] = du_dt;
         terms.v_sig[j] = t.v_sig;
     }
 }
@@ -418,142 +190,86 @@ fn pair_terms<const D: usize, K: Kernel, const COND: bool>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-unsafe fn pair_terms_avx2<const D: usize, K: Kernel, const COND: bool>(
-    pa: &ForceIn<D>,
-    diss: &Dissipation,
+unsafe fn pair_terms_avx2<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
+    own: &Own<D>,
     rows: &Rows<D>,
     columns: &Columns<D>,
     terms: &mut Terms<D>,
 ) {
-    pair_terms::<D, K, COND>(pa, diss, rows, columns, terms)
+    pair_terms::<D, K, COND, MHD>(own, rows, columns, terms)
 }
 
-/// The hydrodynamic sums over one particle's neighbours: the interacting ones found
+/// The sums over one particle's neighbours: the interacting ones found
 /// (`Interacting::find`), then summed block by block (`Scratch::sum_blocks`) with the
 /// pair terms of `pair_terms`, on AVX2 where the CPU has it.
 #[inline(always)]
-fn gather_hydro<const D: usize, K: Kernel, const COND: bool>(
+fn gather<const D: usize, K: Kernel, const COND: bool, const MHD: bool>(
+    pass: &Pass<D>,
     a: usize,
-    space: &Space<D>,
-    hmax: f64,
-    candidates: &[u32],
-    input: &[ForceIn<D>],
-    diss: &Dissipation,
     s: &mut Scratch<D>,
-) -> ForceOut<D> {
-    let pa = &input[a];
-    // Pairs interact within R max(h_a, h_b), at most R hmax.
-    let found = if space.inside_by(&pa.x, K::RADIUS * hmax) {
-        s.found.find::<K, true>(space, pa, candidates, input)
-    } else {
-        s.found.find::<K, false>(space, pa, candidates, input)
-    };
-    s.sum_blocks(found, input, |rows, columns, terms| {
-        #[cfg(target_arch = "x86_64")]
-        if simd::has_avx2() {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            unsafe { pair_terms_avx2::<D, K, COND>(pa, diss, rows, columns, terms) };
-        } else {
-            pair_terms::<D, K, COND>(pa, diss, rows, columns, terms);
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        pair_terms::<D, K, COND>(pa, diss, rows, columns, terms);
-    })
-}
-
-/// The sums of one particle's pair terms, block by block, in `simd::sum`'s order.
-struct Sums<const D: usize> {
-    a: [simd::Sum; D],
-    du_dt: simd::Sum,
-    v_sig: f64,
-}
-
-impl<const D: usize> Default for Sums<D> {
-    fn default() -> Self {
-        Sums {
-            a: [simd::Sum::default(); D],
-            du_dt: simd::Sum::default(),
-            v_sig: 0.0,
-        }
-    }
-}
-
-impl<const D: usize> Sums<D> {
-    /// Adds the first `len` terms of a block: all but the last block must be full
-    /// (`BLOCK`).
-    fn add(&mut self, terms: &Terms<D>, len: usize) {
-        for k in 0..D {
-            self.a[k].add_of(&terms.dv_dt[k][..len], |t| *t);
-        }
-        self.du_dt.add_of(&terms.du_dt[..len], |t| *t);
-        // The largest is the same in any order.
-        self.v_sig = terms.v_sig[..len]
-            .iter()
-            .fold(self.v_sig, |m, &t| if t > m { t } else { m });
-    }
-
-    fn total(&self) -> ForceOut<D> {
-        ForceOut {
-            a: self.a.map(|s| s.total()),
-            du_dt: self.du_dt.total(),
-            v_sig: self.v_sig,
-        }
-    }
-}
-
-/// The hydrodynamic and magnetic sums over one particle's neighbours.
-#[inline(always)]
-fn gather_mhd<const D: usize, K: Kernel, const COND: bool>(
-    a: usize,
-    space: &Space<D>,
-    lists: &Lists<D>,
-    input: &[ForceIn<D>],
-    diss: &Dissipation,
-    mhd: &MhdPass,
 ) -> (ForceOut<D>, MhdOut) {
-    let mut acc = ForceOut::<D>::default();
-    let mut macc = MhdOut::default();
-    let pa = &input[a];
-    let mut grad_b = [[0.0; 3]; 3];
-    for &b in lists.of(a) {
-        let b = b as usize;
-        let pb = &input[b];
-        let (counts, g) = pair_of::<D, K>(space, pa, pb);
-        if !counts {
-            continue;
-        }
-        let t = hydro::force_pair::<D, COND>(pa, pb, &g, diss);
-        for k in 0..D {
-            acc.a[k] += t.dv_dt[k];
-        }
-        acc.du_dt += t.du_dt;
-        acc.v_sig = acc.v_sig.max(t.v_sig);
-        let m = mhd::mhd_pair::<D>(pa, pb, &mhd.input[a], &mhd.input[b], &g, mhd.params);
-        for k in 0..3 {
-            macc.a[k] += m.dv_dt[k];
-            macc.db_dt[k] += m.db_dt[k];
-        }
-        // Only the resistivity switch reads |grad B|: a branch on a run constant,
-        // the same way for every pair of the run.
-        if mhd.params.fast_speed > 0.0 {
-            for k in 0..3 {
-                for l in 0..D {
-                    grad_b[k][l] += m.grad_b_row[k] * g.rhat[l];
-                }
+    let (input, candidates) = (pass.input, pass.lists.of(a));
+    let own = Own {
+        input: input[a],
+        field: if MHD { pass.mhd.input[a] } else { NO_FIELD },
+        diss: *pass.diss,
+        mhd: *pass.mhd.params,
+    };
+    // Pairs interact within R max(h_a, h_b), at most R hmax.
+    let found = if pass.space.inside_by(&own.input.x, K::RADIUS * pass.hmax) {
+        s.found
+            .find::<K, true>(pass.space, &own.input, candidates, input)
+    } else {
+        s.found
+            .find::<K, false>(pass.space, &own.input, candidates, input)
+    };
+    // Only the resistivity switch reads |grad B|.
+    let grad_b = MHD && pass.mhd.params.fast_speed > 0.0;
+    s.sum_blocks::<MHD>(
+        found,
+        input,
+        pass.mhd.input,
+        grad_b,
+        |rows, columns, terms| {
+            #[cfg(target_arch = "x86_64")]
+            if simd::has_avx2() {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                unsafe { pair_terms_avx2::<D, K, COND, MHD>(&own, rows, columns, terms) };
+            } else {
+                pair_terms::<D, K, COND, MHD>(&own, rows, columns, terms);
             }
-        }
-        acc.du_dt += m.du_dt;
-        macc.div_b += m.div_b;
-    }
-    macc.grad_b = grad_b.iter().flatten().map(|g| g * g).sum::<f64>().sqrt();
-    (acc, macc)
+            #[cfg(not(target_arch = "x86_64"))]
+            pair_terms::<D, K, COND, MHD>(&own, rows, columns, terms);
+        },
+    )
 }
+
+/// The magnetic inputs of particle a in a hydro run, which its pair loop does not read.
+const NO_FIELD: MhdIn = MhdIn {
+    v: [0.0; 3],
+    b: [0.0; 3],
+    psi: 0.0,
+    alpha_b: 0.0,
+};
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::engine::kernel::{WendlandC4, M4};
     use crate::engine::neighbours::{Search, Tree};
+
+    /// The geometry of the pair (a, b) and whether it interacts, one pair at a time.
+    fn pair_of<const D: usize, K: Kernel>(
+        space: &Space<D>,
+        pa: &ForceIn<D>,
+        pb: &ForceIn<D>,
+    ) -> (bool, Pair<D>) {
+        let dx = space.separation(&pa.x, &pb.x);
+        let r2 = crate::engine::vec::norm2(&dx);
+        let counts = interacts::<K>(r2, pa.h, pb.h);
+        let r = if counts { r2.sqrt() } else { 1.0 };
+        (counts, geometry::<D, K>(&dx, r, &pa.scale, &pb.scale))
+    }
 
     /// A jittered periodic box of particles with varied h, velocities and pressures.
     fn particles<const D: usize, K: Kernel>(n: usize) -> (Space<D>, Vec<ForceIn<D>>, Lists<D>) {
@@ -600,25 +316,20 @@ mod tests {
         let mut fixed = vec![false; n];
         fixed[3] = true;
         let active = vec![true; n];
-        let no_mhd = MhdPass {
-            input: &[],
-            params: &MhdParams::default(),
-        };
         let mut out = vec![ForceOut::<D>::default(); n];
         let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
-        compute::<D, K, true, false>(
-            &space,
+        let pass = Pass {
+            space: &space,
             hmax,
-            &lists,
-            &input,
-            &fixed,
-            &active,
-            &diss,
-            &no_mhd,
-            &mut out,
-            &mut [],
-            &Pool::default(),
-        );
+            lists: &lists,
+            input: &input,
+            diss: &diss,
+            mhd: MhdPass {
+                input: &[],
+                params: &MhdParams::default(),
+            },
+        };
+        compute::<D, K, true, false>(&pass, &fixed, &active, &mut out, &mut [], &Pool::default());
         let bits = |o: &ForceOut<D>| (o.a.map(f64::to_bits), o.du_dt.to_bits(), o.v_sig.to_bits());
         let mut scratch = Scratch::default();
         let (mut pairs, mut candidates, mut blocks, mut plain) = (0, 0, 0, 0);
@@ -687,9 +398,16 @@ mod tests {
                     );
                 }
             }
-            let baseline = scratch.sum_blocks(found, &input, |rows, columns, terms| {
-                pair_terms::<D, K, true>(&input[a], &diss, rows, columns, terms)
-            });
+            let own = Own {
+                input: input[a],
+                field: NO_FIELD,
+                diss,
+                mhd: MhdParams::default(),
+            };
+            let (baseline, _) =
+                scratch.sum_blocks::<false>(found, &input, &[], false, |rows, columns, terms| {
+                    pair_terms::<D, K, true, false>(&own, rows, columns, terms)
+                });
             assert_eq!(bits(&baseline), bits(&out[a]), "{} {a}", K::NAME);
             blocks += found.div_ceil(BLOCK);
         }
@@ -700,6 +418,132 @@ mod tests {
         assert!(D == 3 || plain > n / 4, "{plain}");
         // The lists hold pairs outside the support too, which must add nothing.
         assert!(pairs > 4 * n && pairs < candidates, "{pairs} {candidates}");
+    }
+
+    /// The magnetic sums of the MHD instantiation against `mhd::mhd_pair` summed pair by
+    /// pair over the interacting neighbours (to round-off), and the hydrodynamic sums
+    /// against those of the hydro instantiation, to the bit where the magnetic terms add
+    /// nothing to them (the accelerations and v_sig).
+    fn mhd_sums_are_the_interacting_pairs<const D: usize, K: Kernel>() {
+        let n = 300;
+        let (space, input, lists) = particles::<D, K>(n);
+        let mut rng = crate::rng::Lcg(5);
+        let mut next = || rng.next_f64() - 0.5;
+        let field: Vec<MhdIn> = (0..n)
+            .map(|_| MhdIn {
+                v: std::array::from_fn(|_| next()),
+                b: std::array::from_fn(|_| next()),
+                psi: next(),
+                alpha_b: next() + 0.5,
+            })
+            .collect();
+        let params = MhdParams {
+            fast_speed: 1.0,
+            ..MhdParams::default()
+        };
+        let diss = Dissipation {
+            beta: 2.0,
+            alpha_u: 0.0,
+        };
+        let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
+        let pass = Pass {
+            space: &space,
+            hmax,
+            lists: &lists,
+            input: &input,
+            diss: &diss,
+            mhd: MhdPass {
+                input: &field,
+                params: &params,
+            },
+        };
+        let (fixed, active) = (vec![false; n], vec![true; n]);
+        let mut out = vec![ForceOut::<D>::default(); n];
+        let mut mout = vec![MhdOut::default(); n];
+        compute::<D, K, false, true>(
+            &pass,
+            &fixed,
+            &active,
+            &mut out,
+            &mut mout,
+            &Pool::default(),
+        );
+        let mut hydro_out = vec![ForceOut::<D>::default(); n];
+        let hydro_pass = Pass {
+            mhd: MhdPass {
+                input: &[],
+                params: &params,
+            },
+            ..pass
+        };
+        compute::<D, K, false, false>(
+            &hydro_pass,
+            &fixed,
+            &active,
+            &mut hydro_out,
+            &mut [],
+            &Pool::default(),
+        );
+        let close = |got: f64, want: f64, size: f64| (got - want).abs() <= 1e-13 * size;
+        let mut with_field = 0;
+        for a in 0..n {
+            assert_eq!(out[a].a, hydro_out[a].a, "{a}");
+            assert_eq!(out[a].v_sig, hydro_out[a].v_sig, "{a}");
+            let (mut want, mut size) = (MhdOut::default(), MhdOut::default());
+            let (mut du, mut du_size) = (0.0, 0.0);
+            let (mut grad, mut grad_size) = ([[0.0; 3]; 3], [[0.0f64; 3]; 3]);
+            for &b in lists.of(a) {
+                let b = b as usize;
+                let (counts, g) = pair_of::<D, K>(&space, &input[a], &input[b]);
+                if !counts {
+                    continue;
+                }
+                let t = hydro::force_pair::<D, false>(&input[a], &input[b], &g, &diss);
+                let m = mhd::mhd_pair(&input[a], &input[b], &field[a], &field[b], &g, &params);
+                for i in 0..3 {
+                    want.a[i] += m.dv_dt[i];
+                    size.a[i] += m.dv_dt[i].abs();
+                    want.db_dt[i] += m.db_dt[i];
+                    size.db_dt[i] += m.db_dt[i].abs();
+                    for k in 0..D {
+                        grad[i][k] += m.grad_b_row[i] * g.rhat[k];
+                        grad_size[i][k] += (m.grad_b_row[i] * g.rhat[k]).abs();
+                    }
+                }
+                want.div_b += m.div_b;
+                size.div_b += m.div_b.abs();
+                du += t.du_dt + m.du_dt;
+                du_size += t.du_dt.abs() + m.du_dt.abs();
+            }
+            for i in 0..3 {
+                assert!(close(mout[a].a[i], want.a[i], size.a[i]), "{a} {i}");
+                assert!(
+                    close(mout[a].db_dt[i], want.db_dt[i], size.db_dt[i]),
+                    "{a} {i}"
+                );
+            }
+            assert!(close(mout[a].div_b, want.div_b, size.div_b), "{a}");
+            assert!(close(out[a].du_dt, du, du_size), "{a}");
+            let grad_b = grad.iter().flatten().map(|g| g * g).sum::<f64>().sqrt();
+            // The norm moves by at most the norm of its components' round-off.
+            let round_off = grad_size
+                .iter()
+                .flatten()
+                .map(|s| s * s)
+                .sum::<f64>()
+                .sqrt();
+            assert!((mout[a].grad_b - grad_b).abs() <= 1e-13 * round_off, "{a}");
+            with_field += usize::from(mout[a].grad_b > 0.0 && mout[a].div_b != 0.0);
+        }
+        // Random positions leave a few particles of the 1D set without a neighbour.
+        assert!(with_field > n * 9 / 10, "{with_field}");
+    }
+
+    #[test]
+    fn mhd_sums_are_the_interacting_pairs_in_the_same_gather() {
+        mhd_sums_are_the_interacting_pairs::<3, M4>();
+        mhd_sums_are_the_interacting_pairs::<2, WendlandC4>();
+        mhd_sums_are_the_interacting_pairs::<1, M4>();
     }
 
     #[test]

@@ -313,19 +313,21 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
     /// The force pass over the active particles, with conductivity compiled in (`COND`)
     /// or out: the only loop that has a conductivity term.
     fn force_pass<const COND: bool>(&mut self) {
-        let mhd = MhdPass {
-            input: &self.mag.input,
-            params: &self.params.mhd,
+        let pass = forces::Pass {
+            space: &self.space,
+            hmax: self.tree.hmax(),
+            lists: &self.lists,
+            input: &self.fin,
+            diss: &self.params.dissipation,
+            mhd: MhdPass {
+                input: &self.mag.input,
+                params: &self.params.mhd,
+            },
         };
         forces::compute::<D, K, COND, MHD>(
-            &self.space,
-            self.tree.hmax(),
-            &self.lists,
-            &self.fin,
+            &pass,
             &self.fixed,
             &self.active,
-            &self.params.dissipation,
-            &mhd,
             &mut self.fout,
             &mut self.mag.output,
             &self.gather,
