@@ -44,13 +44,17 @@ const ALFVEN_ENERGY: f64 = 3e-3;
 const ALFVEN_WHY: &str = "the step's error, of third order in the Courant factor \
      (resolution 32: 1.3e-3 at 0.3, 3.6e-4 at 0.2, 4.2e-5 at 0.1)";
 
-/// The Orszag-Tang vortex's drift is made at its shocks (t = 0.2-0.5) and does not depend
-/// on the step (Courant 0.3 and 0.15: 4.33e-3 and 4.28e-3 at resolution 32). It changes
-/// sign with the Borve correction (+4.3e-3 with it, -4.2e-3 without), so it is not that
-/// term's work alone; not yet explained.
+/// The Orszag-Tang vortex's drift is the work of the two terms of the scheme that are
+/// not conservative by design, both at the div B its shocks make (t = 0.2-0.5; the same
+/// at Courant 0.3 and 0.15). At resolution 32 to t = 2: +4.3e-3 with both (the default),
+/// +4.9e-3 with the Borve correction alone (its force, -B_a (div B)_a / rho_a, does
+/// work), -4.2e-3 with cleaning alone (its damping removes the energy of the field's
+/// divergent part: Tricco & Price 2012 build it to dissipate), and 2.9e-4 with neither,
+/// which `orszag_tang_conservative` holds to the suite's bound.
 const ORSZAG_TANG_ENERGY: f64 = 8e-3;
-const ORSZAG_TANG_WHY: &str = "made at the shocks and independent of the step (+4.3e-3 \
-     with the Borve term, -4.2e-3 without, at resolution 32); not yet explained";
+const ORSZAG_TANG_WHY: &str = "the work of the Borve correction (+4.9e-3 alone) and the \
+     dissipation of cleaning (-4.2e-3 alone) at the shocks' div B, resolution 32; \
+     2.9e-4 with neither (orszag_tang_conservative)";
 
 const fn conserving(
     name: &'static str,
@@ -69,7 +73,8 @@ const fn conserving(
 }
 
 /// The suite: sound waves 100 periods in 1D, 2D and 3D, Alfven wave 20 periods, field
-/// loop 10 crossings (100 in the full version), Gresho t = 10, Orszag-Tang t = 2,
+/// loop 10 crossings (100 in the full version), Gresho t = 10, Orszag-Tang t = 2 (with
+/// and without the Borve correction and cleaning),
 /// Kelvin-Helmholtz t = 5, random box t = 10, the Keplerian ring 10 orbits.
 pub const LONG_RUNS: &[LongRun] = &[
     conserving(
@@ -162,6 +167,24 @@ pub const LONG_RUNS: &[LongRun] = &[
             &["resolution=64", "t_end=2", "snapshot_interval=1"],
         )
     },
+    conserving(
+        "orszag_tang_conservative",
+        "orszag_tang",
+        &[
+            "resolution=32",
+            "t_end=2",
+            "snapshot_interval=1",
+            "mhd.borve=false",
+            "mhd.cleaning=false",
+        ],
+        &[
+            "resolution=64",
+            "t_end=2",
+            "snapshot_interval=1",
+            "mhd.borve=false",
+            "mhd.cleaning=false",
+        ],
+    ),
     conserving(
         "kelvin_helmholtz",
         "kelvin_helmholtz",
