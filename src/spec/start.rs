@@ -177,8 +177,8 @@ pub(super) fn resolve_external(
     }
     if let Some(p) = e.point_mass {
         finite3("external.point_mass.position", &p.position)?;
-        super::positive("external.point_mass.gm", p.gm)?;
-        super::positive("external.point_mass.softening", p.softening)?;
+        super::resolve::positive("external.point_mass.gm", p.gm)?;
+        super::resolve::positive("external.point_mass.softening", p.softening)?;
         if let Some(k) = (d..3).find(|&k| p.position[k] != 0.0) {
             return Err(SpecError::invalid(
                 "external.point_mass.position",
