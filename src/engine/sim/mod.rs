@@ -210,15 +210,44 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         dt: impl Fn(usize) -> f64 + Sync,
         drifted: bool,
     ) -> Result<(), EngineError> {
-        // Refitted between sorts: a build's partition costs a share of every step, and
-        // more with block steps, which re-walk few particles a base step.
+        let built = self.prepare_neighbours();
+        self.build_lists(false);
+        self.density()?;
+        let grew = self.adopt_h();
+        self.check_support()?;
+        if grew {
+            self.lists_for_grown_h(built);
+        }
+        if drifted {
+            self.follow_adiabats();
+        }
+        self.prepare_forces(dt);
+        if self.params.conductivity {
+            self.force_pass::<true>();
+        } else {
+            self.force_pass::<false>();
+        }
+        self.take_accelerations();
+        if let Some(field) = self.params.external {
+            self.add_external(&field);
+        }
+        if !self.params.block {
+            self.keep_non_adiabatic_rate();
+        }
+        Ok(())
+    }
+
+    /// The tree for this evaluation's positions, refitted between sorts (a build's
+    /// partition costs a share of every step, and more with block steps, which re-walk
+    /// few particles a base step), and with global steps the plan of which leaves keep
+    /// their lists. Returns whether the tree was built anew.
+    fn prepare_neighbours(&mut self) -> bool {
         let built =
             std::mem::take(&mut self.tree_stale) || !self.tree.refit(&self.space, &self.x, &self.h);
         if built {
             self.tree.build(&self.x, &self.h);
         }
-        let block = self.params.block;
-        if !block {
+        if !self.params.block {
             let reach = self.list_reach();
             if built {
                 self.reuse.start(&self.tree, &self.x, &self.h, reach);
@@ -227,10 +256,17 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                 self.reuse.plan(search, reach, K::RADIUS);
             }
         }
-        self.build_lists(false);
-        self.density()?;
-        // The lists cover the force pass unless some h grew past what they allow for.
-        let growth = if block { BLOCK_MARGIN } else { GROWTH };
+        built
+    }
+
+    /// Takes the density pass's h as every particle's, and the tree's h_max with it.
+    /// Returns whether an active particle's h grew past what the lists allow for.
+    fn adopt_h(&mut self) -> bool {
+        let growth = if self.params.block {
+            BLOCK_MARGIN
+        } else {
+            GROWTH
+        };
         let grew = self
             .h
             .par_iter()
@@ -242,34 +278,33 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             .zip(&self.dens)
             .for_each(|(h, d)| *h = d.h);
         self.tree.refit_h(&self.h);
-        self.check_support()?;
-        if grew {
-            if block {
-                self.build_lists(true);
-            } else if built {
-                // The epoch began with this evaluation and nothing has moved: only the
-                // leaves that a grown h reaches need new lists.
-                let reach = self.list_reach();
-                self.reuse.regrow(&self.tree, &self.space, &self.h, reach);
-                self.build_lists(false);
-            } else {
-                // Every list is now of these positions and h: an epoch of its own. Kept
-                // from the last one, the h that grew would leave their leaves and the
-                // leaves around them no slack until the next tree build.
-                self.build_lists(true);
-                self.reuse
-                    .start(&self.tree, &self.x, &self.h, self.list_reach());
-            }
-        }
-        if drifted {
-            self.follow_adiabats();
-        }
-        self.prepare_forces(dt);
-        if self.params.conductivity {
-            self.force_pass::<true>();
+        grew
+    }
+
+    /// New lists after some h grew past the old ones' reach (`built`: the tree was built
+    /// at this evaluation).
+    fn lists_for_grown_h(&mut self, built: bool) {
+        if self.params.block {
+            self.build_lists(true);
+        } else if built {
+            // The epoch began with this evaluation and nothing has moved: only the
+            // leaves that a grown h reaches need new lists.
+            let reach = self.list_reach();
+            self.reuse.regrow(&self.tree, &self.space, &self.h, reach);
+            self.build_lists(false);
         } else {
-            self.force_pass::<false>();
+            // Every list is now of these positions and h: an epoch of its own. Kept from
+            // the last one, the h that grew would leave their leaves and the leaves
+            // around them no slack until the next tree build.
+            self.build_lists(true);
+            self.reuse
+                .start(&self.tree, &self.x, &self.h, self.list_reach());
         }
+    }
+
+    /// The accelerations of the force pass: hydrodynamic, plus magnetic in MHD runs,
+    /// whose other rates the magnetic state takes.
+    fn take_accelerations(&mut self) {
         if MHD {
             let out = &self.mag.output;
             self.acc
@@ -286,13 +321,6 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                 .zip(&self.fout)
                 .for_each(|(a, f)| *a = f.a);
         }
-        if let Some(field) = self.params.external {
-            self.add_external(&field);
-        }
-        if !block {
-            self.keep_non_adiabatic_rate();
-        }
-        Ok(())
     }
 
     /// Adds the external field's acceleration to every active particle not held fixed.
