@@ -1,6 +1,6 @@
 //! The command line of the contract: `serve`, `run`, `scenes`, `bench`, `export`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
@@ -80,6 +80,33 @@ pub enum Command {
         snapshot: PathBuf,
         /// The file to write; replaced if it exists.
         out: PathBuf,
+    },
+    /// A picture of a snapshot: a field interpolated with the run's kernel, as a slice
+    /// through the box's middle or a projection through it (docs/render.md).
+    Render {
+        /// A snapshot file (snapshot_NNNN.h5).
+        snapshot: PathBuf,
+        /// density, velocity, pressure, ... (a vector's magnitude), or a dataset's name.
+        #[arg(long, default_value = "density")]
+        field: String,
+        /// slice or projection.
+        #[arg(long, default_value = "projection")]
+        kind: String,
+        /// The line of sight: x, y or z (a 2D snapshot: z).
+        #[arg(long, default_value = "z")]
+        axis: String,
+        /// Colour by log10 of the field.
+        #[arg(long)]
+        log: bool,
+        /// Pixels along the longer side of the picture (16 to 2048).
+        #[arg(long, default_value = "512")]
+        pixels: String,
+        /// The PNG to write; replaced if it exists.
+        #[arg(long, value_name = "FILE.png")]
+        out: PathBuf,
+        /// Also write the pixels' values as a NumPy array (rows from the bottom up).
+        #[arg(long, value_name = "FILE.npy")]
+        values: Option<PathBuf>,
     },
     /// Run time against error: sweeps of resolution, kernel and switches per scene;
     /// writes results.json, results.md and one PNG per scene into --out.
@@ -498,6 +525,25 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
             println!("{}: {} bytes", out.display(), written.bytes);
             Ok(())
         }
+        Command::Render {
+            snapshot,
+            field,
+            kind,
+            axis,
+            log,
+            pixels,
+            out,
+            values,
+        } => {
+            let text = crate::render::QueryText {
+                field: Some(field),
+                kind: Some(kind),
+                axis: Some(axis),
+                log: Some(log.to_string()),
+                pixels: Some(pixels),
+            };
+            render(&snapshot, &text, &out, values.as_deref())
+        }
         Command::Scenes => {
             println!(
                 "{}",
@@ -506,6 +552,44 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `spmhd render`: the picture to `out`, and its values to `values` if asked.
+fn render(
+    snapshot: &Path,
+    text: &crate::render::QueryText,
+    out: &Path,
+    values: Option<&Path>,
+) -> anyhow::Result<()> {
+    let query = crate::render::Query::parse(text)?;
+    let (picture, png) = crate::render::render_file(snapshot, &query)
+        .with_context(|| format!("rendering {}", snapshot.display()))?;
+    crate::io::write_bytes_atomic(out, &png)?;
+    let f = &picture.frame;
+    if let Some(path) = values {
+        crate::io::npy::write(path, f.ny, f.nx, &picture.values)?;
+    }
+    let (w, h) = crate::render::png::size(f.nx, f.ny);
+    let at = match picture.slice_at {
+        Some(at) => format!(
+            ", a slice at {} = {at}",
+            crate::render::Axis::name(picture.query.axis.index())
+        ),
+        None => String::new(),
+    };
+    println!(
+        "{}: {w} x {h}, a grid of {} x {} over {} [{}, {}] x {} [{}, {}] cm{at}",
+        out.display(),
+        f.nx,
+        f.ny,
+        crate::render::Axis::name(picture.axes.0),
+        f.x0,
+        f.x0 + f.nx as f64 * f.dx,
+        crate::render::Axis::name(picture.axes.1),
+        f.y0,
+        f.y0 + f.ny as f64 * f.dy,
+    );
+    Ok(())
 }
 
 /// What `spmhd run` resolves a run from.

@@ -9,6 +9,7 @@
 //!   and reporting to an [`driver::Observer`]; the CLI and the workers both use it.
 //! - [`io`]: HDF5 snapshots, Phantom dumps and the JSON outputs of a run.
 //! - [`export`]: a snapshot in another code's format (Phantom's dump, for splash and sarracen).
+//! - [`render`]: pictures of a snapshot (slices and projections, SPH-interpolated).
 //! - [`store`], [`worker`], [`api`], [`net`]: the job service (the last its listener).
 //! - [`bench`]: `spmhd bench`, run time against error sweeps.
 //!
@@ -27,6 +28,7 @@ pub mod ic;
 pub mod io;
 pub mod net;
 pub mod records;
+pub mod render;
 pub mod rng;
 pub mod scenes;
 pub mod serve;

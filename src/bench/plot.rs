@@ -5,16 +5,13 @@
 //! Sans, which the `dejavu` crate embeds, so no system font or C library is needed.
 
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
 
 use super::report::Row;
 use super::sweeps::primary_error;
+use crate::render::font::{register_embedded_font, FONT};
 
-/// The family name the plots ask for; registered once with the embedded font.
-const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1000, 700);
 
 /// Matplotlib's "tab10": ten colours that stay apart on white, where `Palette99`
@@ -31,15 +28,6 @@ const COLOURS: [RGBColor; 10] = [
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
 ];
-
-fn register_embedded_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // The bytes are DejaVu Sans as shipped; a failure would be a broken crate, and
-        // it would only show as missing text, so it is not worth failing a sweep for.
-        let _ = register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-    });
-}
 
 /// One line of a plot: (wall time, value, resolution) for each successful run.
 struct Line {

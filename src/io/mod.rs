@@ -10,7 +10,14 @@ mod atomic;
 pub mod folder;
 pub mod initial;
 pub mod jsonl;
+pub mod npy;
 pub mod phantom;
 pub mod snapshot;
 
 pub use snapshot::IoError;
+
+/// Writes `bytes` to `path` as a whole, atomically (a picture, an array of its values).
+pub fn write_bytes_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
+    use std::io::Write;
+    atomic::write_atomically(path, |f| f.write_all(bytes).map_err(atomic::fs_error(path)))
+}
