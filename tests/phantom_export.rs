@@ -15,11 +15,13 @@
 //! - the density sarracen derives, m (hfact / h)^dim, against the snapshot's densities:
 //!   dim x the run's h tolerance (1e-4) + 1e-6, since h is solved to that tolerance.
 
+mod common;
 mod python_probe;
 
+use common::{ok, spmhd};
 use python_probe::{can_import, python};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 use serde_json::Value;
 
@@ -41,23 +43,6 @@ fn splash_available() -> bool {
         eprintln!("note: skipping the splash half of the Phantom export check: no splash binary");
     }
     found
-}
-
-fn spmhd(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spmhd"))
-        .args(args)
-        .output()
-        .expect("run spmhd")
-}
-
-fn ok(out: Output, what: &str) -> Output {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 /// Runs `scene` with `sets` into `dir/run` and exports its last snapshot to

@@ -1,4 +1,5 @@
-//! The HTTP API of the contract (`/v1/...`, `/healthz`, `/openapi.json`).
+//! The HTTP API of the contract (`/v1/...`, `/healthz`, `/openapi.json`) and the web
+//! page at `/` (`page`).
 //!
 //! **API Boundary**: routes and shapes are fixed by `shared/contract.md` and documented in
 //! `openapi/openapi.json`. [Agreement is tested: [`routes`] is the one list
@@ -17,6 +18,8 @@ pub mod health;
 pub mod jobs;
 pub mod limits;
 pub mod openapi;
+pub mod page;
+pub mod render;
 pub mod scenes;
 pub mod snapshots;
 pub mod uploads;
@@ -97,6 +100,8 @@ pub struct AppState {
     /// Phantom exports being converted, at most `snapshots::MAX_EXPORTS` at once: each
     /// holds its snapshot and its dump in memory.
     pub exports: std::sync::Arc<tokio::sync::Semaphore>,
+    /// Pictures being made, at most `render::MAX_RENDERS` at once.
+    pub renders: std::sync::Arc<tokio::sync::Semaphore>,
 }
 
 impl AppState {
@@ -121,6 +126,7 @@ impl AppState {
             service,
             streams: events::Streams::default(),
             exports: std::sync::Arc::new(tokio::sync::Semaphore::new(snapshots::MAX_EXPORTS)),
+            renders: std::sync::Arc::new(tokio::sync::Semaphore::new(render::MAX_RENDERS)),
         }
     }
 
@@ -174,6 +180,11 @@ pub fn routes() -> Vec<Route> {
             "/v1/jobs/{id}/snapshots/{index}",
             snapshots::download,
         ),
+        route(
+            Method::GET,
+            "/v1/jobs/{id}/snapshots/{index}/render.png",
+            render::render,
+        ),
         route(Method::POST, "/v1/uploads", uploads::create),
         route(Method::GET, "/v1/uploads/{id}", uploads::get),
         route(Method::DELETE, "/v1/uploads/{id}", uploads::delete),
@@ -181,6 +192,8 @@ pub fn routes() -> Vec<Route> {
         route(Method::GET, "/v1/limits", limits::limits),
         route(Method::GET, "/healthz", health::healthz),
         route(Method::GET, "/openapi.json", openapi::document),
+        route(Method::GET, "/", page::index),
+        route(Method::GET, "/app.js", page::script),
     ]
 }
 

@@ -192,7 +192,7 @@ const HDF5_CONTENT_TYPE: &str = "application/x-hdf5";
 
 /// A snapshot index in canonical decimal (`0`, `17`; not `+1`, `01` or ` 1`) that fits
 /// a `u32`: one spelling per snapshot, so that caches and ETags see one resource.
-fn canonical_u32(text: &str) -> Option<u32> {
+pub(super) fn canonical_u32(text: &str) -> Option<u32> {
     canonical_u64(text, u64::from(u32::MAX)).and_then(|n| u32::try_from(n).ok())
 }
 

@@ -72,6 +72,25 @@ impl Drop for Server {
     }
 }
 
+/// Runs the `spmhd` binary with `args`.
+pub fn spmhd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_spmhd"))
+        .args(args)
+        .output()
+        .expect("run spmhd")
+}
+
+/// `out`, after asserting that it succeeded (`what` names it in the failure).
+pub fn ok(out: std::process::Output, what: &str) -> std::process::Output {
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 pub fn client() -> reqwest::Client {
     reqwest::Client::builder()
         .timeout(Duration::from_secs(60))
