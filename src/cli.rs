@@ -1,4 +1,5 @@
-//! The command line of the contract: `serve`, `run`, `scenes`, `bench`, `export`.
+//! The command line of the contract: `serve`, `worker`, `run`, `scenes`, `bench`,
+//! `export`, `token`.
 
 use std::path::PathBuf;
 
@@ -7,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 use crate::driver::{self, Budget, Outcome, Start};
 use crate::spec::{self, Limits};
+use crate::store::StoreUrl;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -27,7 +29,11 @@ pub enum Command {
         addr: std::net::SocketAddr,
         #[arg(long, default_value = "./spmhd-data")]
         data: PathBuf,
-        /// Jobs run at once.
+        /// The job store: sqlite://PATH (default: spmhd.sqlite in --data) or
+        /// postgres://USER:PASSWORD@HOST/DB, which `spmhd worker`s on other hosts share.
+        #[arg(long, value_name = "URL")]
+        store: Option<String>,
+        /// Jobs run at once; 0 serves the API alone (jobs run in `spmhd worker`s).
         #[arg(long, default_value_t = 1)]
         workers: usize,
         /// Threads of each worker's rayon pool (default: all cores / workers).
@@ -41,6 +47,28 @@ pub enum Command {
         /// reaches the port can then run, read and delete every job).
         #[arg(long)]
         insecure_open: bool,
+    },
+    /// Runs jobs from a shared store (no API): any number of hosts, each with the
+    /// store's URL and the same --data (a shared filesystem).
+    Worker {
+        /// The job store the API serves: postgres://... (or sqlite://PATH on one host).
+        #[arg(long, value_name = "URL")]
+        store: String,
+        /// The data folder every host shares (job folders and uploads).
+        #[arg(long)]
+        data: PathBuf,
+        /// Jobs run at once here.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Threads of each job's rayon pool (default: all cores / jobs).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Seconds a claim lasts unless renewed: after it, another worker takes the job
+        /// over from its last snapshot.
+        #[arg(long, default_value_t = 30, value_name = "SECONDS")]
+        lease: u64,
+        #[command(flatten)]
+        limits: ServeLimits,
     },
     /// Bearer tokens of a server's store: once one exists, every /v1 route needs one.
     Token {
@@ -237,6 +265,9 @@ pub enum TokenCommand {
     Create {
         #[arg(long, default_value = "./spmhd-data")]
         data: PathBuf,
+        /// The store instead of --data's spmhd.sqlite (postgres://... or sqlite://PATH).
+        #[arg(long, value_name = "URL")]
+        store: Option<String>,
         /// What the token is known by: its jobs' owner, and what `revoke` takes.
         #[arg(long)]
         name: String,
@@ -248,12 +279,18 @@ pub enum TokenCommand {
     List {
         #[arg(long, default_value = "./spmhd-data")]
         data: PathBuf,
+        /// The store instead of --data's spmhd.sqlite (postgres://... or sqlite://PATH).
+        #[arg(long, value_name = "URL")]
+        store: Option<String>,
     },
     /// Revokes a token at once; its jobs stay, owned by its name.
     Revoke {
         name: String,
         #[arg(long, default_value = "./spmhd-data")]
         data: PathBuf,
+        /// The store instead of --data's spmhd.sqlite (postgres://... or sqlite://PATH).
+        #[arg(long, value_name = "URL")]
+        store: Option<String>,
     },
 }
 
@@ -334,20 +371,17 @@ fn check_token_name(name: &str) -> anyhow::Result<()> {
 }
 
 fn token(command: TokenCommand) -> anyhow::Result<()> {
-    let data = match &command {
-        TokenCommand::Create { data, .. }
-        | TokenCommand::List { data }
-        | TokenCommand::Revoke { data, .. } => data.clone(),
+    let (data, store) = match &command {
+        TokenCommand::Create { data, store, .. }
+        | TokenCommand::List { data, store }
+        | TokenCommand::Revoke { data, store, .. } => (data.clone(), store.clone()),
     };
+    let url = store_url(store.as_deref(), &data)?;
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
     runtime.block_on(async move {
-        std::fs::create_dir_all(&data).with_context(|| format!("creating {}", data.display()))?;
-        let db = data.join("spmhd.sqlite");
-        let store = crate::store::Store::open(&db)
-            .await
-            .with_context(|| format!("opening {}", db.display()))?;
+        let store = crate::serve::open_store(&url).await?;
         let result = token_command(&store, command).await;
         store.close().await;
         result
@@ -388,23 +422,37 @@ async fn token_command(store: &crate::store::Store, command: TokenCommand) -> an
     Ok(())
 }
 
+/// The store `--store` names, or by default `spmhd.sqlite` in `data`.
+fn store_url(store: Option<&str>, data: &std::path::Path) -> anyhow::Result<StoreUrl> {
+    Ok(match store {
+        Some(text) => StoreUrl::parse(text)?,
+        None => StoreUrl::default_in(data),
+    })
+}
+
+/// Threads per job: all cores shared among `jobs` unless given.
+fn threads_per_job(threads: Option<usize>, jobs: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    threads.unwrap_or((cores / jobs.max(1)).max(1))
+}
+
 /// Runs the parsed command line.
 pub fn main(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Serve {
             addr,
             data,
+            store,
             workers,
             threads,
             limits,
             net,
             insecure_open,
         } => {
-            let workers = workers.max(1);
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            let threads = threads.unwrap_or((cores / workers).max(1));
+            let threads = threads_per_job(threads, workers);
             crate::serve::serve(crate::serve::ServeOptions {
                 addr,
+                store: store_url(store.as_deref(), &data)?,
                 data,
                 workers,
                 threads,
@@ -415,6 +463,21 @@ pub fn main(cli: Cli) -> anyhow::Result<()> {
                 allowed_hosts: net.allowed_host,
             })
         }
+        Command::Worker {
+            store,
+            data,
+            jobs,
+            threads,
+            lease,
+            limits,
+        } => crate::serve::work(crate::serve::WorkerOptions {
+            store: StoreUrl::parse(&store)?,
+            data,
+            jobs: jobs.max(1),
+            threads: threads_per_job(threads, jobs),
+            lease: std::time::Duration::from_secs(lease.max(1)),
+            limits: limits.service(),
+        }),
         Command::Token { command } => token(command),
         Command::Run {
             spec,

@@ -1,11 +1,14 @@
-//! `spmhd serve`: the job service (HTTP API + job store + workers) in one process.
+//! `spmhd serve`: the job service (HTTP API + job store + workers) in one process, and
+//! `spmhd worker`: workers alone, on any host that shares the store and `--data`.
 //!
-//! Start-up: the data folder and `spmhd.sqlite` (WAL) are created if missing and the
-//! migrations run; every job left `running` by a previous instance (killed, or stopped
-//! without a clean shutdown) is requeued to resume from its last snapshot; the workers
-//! start; the listener binds `--addr` and prints `spmhd listening on http://ADDR`.
-//! SIGINT/SIGTERM: stop accepting, end SSE streams, ask running jobs to stop, and requeue
-//! them so that they resume at the next start.
+//! Start-up: the data folder and the store (`--store`, by default `spmhd.sqlite` (WAL)
+//! in it) are created if missing and the migrations run; an embedded store's jobs left
+//! `running` by a previous instance (killed, or stopped without a clean shutdown) are
+//! requeued to resume from their last snapshot (a shared store's are taken back only
+//! once their lease expires, since another host may be running them); the workers
+//! start (none with `--workers 0`); the listener binds `--addr` and prints
+//! `spmhd listening on http://ADDR`. SIGINT/SIGTERM: stop accepting, end SSE streams,
+//! ask running jobs to stop, and requeue them so that they resume at the next start.
 
 use std::io::Write;
 use std::net::SocketAddr;
@@ -20,7 +23,7 @@ use crate::api::events::StreamCaps;
 use crate::api::guard::HostPolicy;
 use crate::api::{self, AppState, ServiceLimits};
 use crate::net::{self, NetLimits};
-use crate::store::{Orphans, Store};
+use crate::store::{Orphans, Store, StoreUrl};
 use crate::worker::{DriverRunner, EventHub, JobRunner, WorkerConfig, WorkerHandle};
 
 /// What `spmhd serve` is given on the command line.
@@ -28,6 +31,9 @@ use crate::worker::{DriverRunner, EventHub, JobRunner, WorkerConfig, WorkerHandl
 pub struct ServeOptions {
     pub addr: SocketAddr,
     pub data: PathBuf,
+    /// The job store (`StoreUrl::default_in(data)` unless `--store` names another).
+    pub store: StoreUrl,
+    /// Jobs run at once in this process; 0 serves the API alone.
     pub workers: usize,
     pub threads: usize,
     pub limits: ServiceLimits,
@@ -85,10 +91,7 @@ pub async fn serve_with(
     tokio::fs::create_dir_all(&jobs_dir)
         .await
         .with_context(|| format!("creating {}", jobs_dir.display()))?;
-    let db = opts.data.join("spmhd.sqlite");
-    let store = Store::open(&db)
-        .await
-        .with_context(|| format!("opening {}", db.display()))?;
+    let store = open_store(&opts.store).await?;
     if !opts.addr.ip().is_loopback() && !opts.insecure_open && !store.has_tokens().await? {
         anyhow::bail!(
             "refusing to serve {} without tokens: anyone who reaches it could run, read and \
@@ -99,8 +102,15 @@ pub async fn serve_with(
         );
     }
     // Single host: whatever is `running` belonged to a previous instance of this server,
-    // which died with it; a job that did so twice is failed instead of requeued.
-    let recovered = store.recover_running(Orphans::All).await?;
+    // which died with it; a job that did so twice is failed instead of requeued. With
+    // workers elsewhere (a shared store, or `--workers 0` beside `spmhd worker`s), only
+    // jobs whose lease expired are orphans.
+    let which = if opts.workers > 0 && !store.is_shared() {
+        Orphans::All
+    } else {
+        Orphans::LeaseExpired
+    };
+    let recovered = store.recover_running(which).await?;
     if recovered.requeued + recovered.failed > 0 {
         tracing::warn!(
             recovered.requeued,
@@ -124,7 +134,10 @@ pub async fn serve_with(
     let local = listener.local_addr()?;
     let policy = HostPolicy::new(local, &opts.allowed_hosts)?;
     let app = api::app(state, policy);
-    worker.start()?;
+    if opts.workers > 0 {
+        worker.start()?;
+    }
+    worker.start_relay();
     tracing::info!(%local, workers = opts.workers, threads = opts.threads, "serving");
     {
         let mut out = std::io::stdout().lock();
@@ -156,6 +169,70 @@ pub async fn serve_with(
     worker.shutdown(SHUTDOWN_GRACE).await;
     store.close().await;
     tracing::info!("stopped");
+    Ok(())
+}
+
+/// Opens the store of `url`, or fails with a message that names it (its password
+/// replaced by `***`).
+pub async fn open_store(url: &StoreUrl) -> anyhow::Result<Store> {
+    Store::connect(url)
+        .await
+        .with_context(|| format!("cannot open the job store {url}"))
+}
+
+/// What `spmhd worker` is given on the command line.
+#[derive(Debug, Clone)]
+pub struct WorkerOptions {
+    pub store: StoreUrl,
+    /// The data folder every host shares: job folders in `jobs/`, uploads in `uploads/`.
+    pub data: PathBuf,
+    /// Jobs run at once here.
+    pub jobs: usize,
+    pub threads: usize,
+    /// How long a claim lasts unless renewed; another host takes the job over after it.
+    pub lease: Duration,
+    pub limits: ServiceLimits,
+}
+
+/// `spmhd worker`: claims and runs jobs from a shared store until SIGINT/SIGTERM (then
+/// its running jobs stop and go back to the queue, for any worker to resume).
+pub fn work(opts: WorkerOptions) -> anyhow::Result<()> {
+    init_tracing();
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .thread_name("spmhd-tokio")
+        .build()
+        .context("starting the tokio runtime")?;
+    runtime.block_on(work_with(opts, Arc::new(DriverRunner), shutdown_signal()))
+}
+
+/// Workers with any runner, until `stop` resolves.
+pub async fn work_with(
+    opts: WorkerOptions,
+    runner: Arc<dyn JobRunner>,
+    stop: impl std::future::Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let jobs_dir = opts.data.join("jobs");
+    tokio::fs::create_dir_all(&jobs_dir)
+        .await
+        .with_context(|| format!("creating {}", jobs_dir.display()))?;
+    let store = open_store(&opts.store).await?;
+    let mut config = WorkerConfig::new(jobs_dir, opts.jobs, opts.threads);
+    config.lease = opts.lease;
+    config.budget = opts.limits.budget;
+    config.max_running_per_owner = opts.limits.quota.jobs_running;
+    let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
+    worker.start()?;
+    tracing::info!(store = %opts.store, jobs = opts.jobs, threads = opts.threads, "working");
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "spmhd worker running on {}", opts.store)?;
+        out.flush()?;
+    }
+    stop.await;
+    tracing::info!("shutting down");
+    worker.shutdown(SHUTDOWN_GRACE).await;
+    store.close().await;
     Ok(())
 }
 

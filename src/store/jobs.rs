@@ -7,7 +7,7 @@ use crate::spec::RunConfig;
 
 use super::models::{DiagnosticsDbRow, JobRow, SnapshotRow};
 use super::{
-    now_ms, CancelState, Counts, Created, Cursor, Deleted, Ending, Job, JobError, JobPage,
+    now_ms, CancelState, Counts, Created, Cursor, Deleted, Dialect, Ending, Job, JobError, JobPage,
     JobStatus, Lease, ListQuery, Orphans, Recovered, Snapshot, Store, StoreError, Usage,
 };
 
@@ -40,12 +40,14 @@ fn lease_until(lease: Duration) -> i64 {
 /// A specification's initial conditions still exist: the upload or job it names (it
 /// binds the specification's JSON four times). Checked in the insert itself, so that a
 /// source deleted after the API checked it is not queued for a worker to miss.
-const SOURCE_EXISTS: &str = "(json_extract(?, '$.initial_conditions.upload') IS NULL \
-       OR EXISTS (SELECT 1 FROM uploads \
-         WHERE uploads.id = json_extract(?, '$.initial_conditions.upload'))) \
-     AND (json_extract(?, '$.initial_conditions.job') IS NULL \
-       OR EXISTS (SELECT 1 FROM jobs AS source \
-         WHERE source.id = json_extract(?, '$.initial_conditions.job')))";
+fn source_exists(d: Dialect) -> String {
+    let upload = d.json_field("?", "initial_conditions", "upload");
+    let job = d.json_field("?", "initial_conditions", "job");
+    format!(
+        "({upload} IS NULL OR EXISTS (SELECT 1 FROM uploads WHERE uploads.id = {upload})) \
+         AND ({job} IS NULL OR EXISTS (SELECT 1 FROM jobs AS source WHERE source.id = {job}))"
+    )
+}
 
 impl Store {
     /// Queues a new job running `config`, owned by the token named `owner` (`None`: a
@@ -72,7 +74,9 @@ impl Store {
 
     /// Queues a job running `config` for `owner`, unless the queue already holds
     /// `max_queued` jobs, or `owner` already has `max_queued_per_owner` queued: checked
-    /// and inserted in one statement, so that concurrent submissions cannot overshoot.
+    /// and inserted in one statement, so that concurrent submissions cannot overshoot
+    /// (on PostgreSQL, whose statements see the rows committed when they began, under a
+    /// lock that submissions take in turn: [`Dialect::queue_lock`]).
     pub async fn create_job_within(
         &self,
         config: &RunConfig,
@@ -85,36 +89,48 @@ impl Store {
             "INSERT INTO jobs (id, status, spec, created_at, owner) \
              SELECT ?, 'queued', ?, ?, ? \
              WHERE (SELECT COUNT(*) FROM jobs WHERE status = 'queued') < ? \
-               AND (SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND owner IS ?) < ? \
-               AND {SOURCE_EXISTS} \
-             RETURNING {JOB_COLUMNS}"
+               AND (SELECT COUNT(*) FROM jobs \
+                    WHERE status = 'queued' AND owner IS NOT DISTINCT FROM ?) < ? \
+               AND {} \
+             RETURNING {JOB_COLUMNS}",
+            source_exists(self.dialect())
         );
         let spec = to_json(config)?;
-        let row: Option<JobRow> = sqlx::query_as(&sql)
-            .bind(&id)
-            .bind(&spec)
-            .bind(now_ms())
-            .bind(owner)
-            .bind(i64::from(max_queued))
-            .bind(owner)
-            .bind(i64::from(max_queued_per_owner))
-            .bind(&spec)
-            .bind(&spec)
-            .bind(&spec)
-            .bind(&spec)
-            .fetch_optional(&self.pool)
-            .await?;
+        let sql = self.sql(&sql);
+        let row: Option<JobRow> = on_pool!(self, |pool| {
+            let mut tx = pool.begin().await?;
+            if let Some(lock) = self.dialect().queue_lock() {
+                sqlx::query(lock).execute(&mut *tx).await?;
+            }
+            let row = sqlx::query_as(&sql)
+                .bind(&id)
+                .bind(&spec)
+                .bind(now_ms())
+                .bind(owner)
+                .bind(i64::from(max_queued))
+                .bind(owner)
+                .bind(i64::from(max_queued_per_owner))
+                .bind(&spec)
+                .bind(&spec)
+                .bind(&spec)
+                .bind(&spec)
+                .fetch_optional(&mut *tx)
+                .await?;
+            tx.commit().await?;
+            row
+        });
         if let Some(row) = row {
             return Ok(Created::Job(Box::new(row.try_into()?)));
         }
-        let source_exists: Option<(i64,)> =
-            sqlx::query_as(&format!("SELECT 1 WHERE {SOURCE_EXISTS}"))
-                .bind(&spec)
-                .bind(&spec)
-                .bind(&spec)
-                .bind(&spec)
-                .fetch_optional(&self.pool)
-                .await?;
+        let source_exists: Option<(bool,)> = on_pool!(self, |pool| sqlx::query_as(&self.sql(
+            &format!("SELECT TRUE WHERE {}", source_exists(self.dialect()))
+        ))
+        .bind(&spec)
+        .bind(&spec)
+        .bind(&spec)
+        .bind(&spec)
+        .fetch_optional(pool)
+        .await?);
         if source_exists.is_none() {
             return Ok(Created::SourceGone);
         }
@@ -128,33 +144,37 @@ impl Store {
 
     /// Whether job `id` exists, and if so the token that owns it.
     pub async fn job_owner(&self, id: &str) -> Result<Option<Option<String>>, StoreError> {
-        let row: Option<(Option<String>,)> = sqlx::query_as("SELECT owner FROM jobs WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await?;
+        let row: Option<(Option<String>,)> = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT owner FROM jobs WHERE id = ?")
+        )
+        .bind(id)
+        .fetch_optional(pool)
+        .await?);
         Ok(row.map(|(owner,)| owner))
     }
 
     /// What `owner` (`None`: jobs without an owner) holds now: jobs queued and running,
     /// and the bytes of its jobs' snapshots.
     pub async fn usage(&self, owner: Option<&str>) -> Result<Usage, StoreError> {
-        let (queued, running): (i64, i64) = sqlx::query_as(
-            "SELECT COALESCE(SUM(status = 'queued'), 0), COALESCE(SUM(status = 'running'), 0) \
-             FROM jobs WHERE owner IS ? AND status IN ('queued', 'running')",
-        )
+        let (queued, running): (i64, i64) = on_pool!(self, |pool| sqlx::query_as(&self.sql(
+            "SELECT COUNT(*) FILTER (WHERE status = 'queued'), \
+                    COUNT(*) FILTER (WHERE status = 'running') \
+             FROM jobs WHERE owner IS NOT DISTINCT FROM ? AND status IN ('queued', 'running')"
+        ),)
         .bind(owner)
-        .fetch_one(&self.pool)
-        .await?;
+        .fetch_one(pool)
+        .await?);
         // Snapshots of its jobs and its uploads: both are its files on the server's disk.
-        let (bytes,): (i64,) = sqlx::query_as(
-            "SELECT (SELECT COALESCE(SUM(s.bytes), 0) FROM snapshots s \
-                     JOIN jobs j ON j.id = s.job_id WHERE j.owner IS ?) \
-                  + (SELECT COALESCE(SUM(bytes), 0) FROM uploads WHERE owner IS ?)",
-        )
+        let (bytes,): (i64,) = on_pool!(self, |pool| sqlx::query_as(&self.sql(
+            "SELECT CAST((SELECT COALESCE(SUM(s.bytes), 0) FROM snapshots s \
+                     JOIN jobs j ON j.id = s.job_id WHERE j.owner IS NOT DISTINCT FROM ?) \
+                  + (SELECT COALESCE(SUM(bytes), 0) FROM uploads \
+                     WHERE owner IS NOT DISTINCT FROM ?) AS BIGINT)"
+        ),)
         .bind(owner)
         .bind(owner)
-        .fetch_one(&self.pool)
-        .await?;
+        .fetch_one(pool)
+        .await?);
         Ok(Usage {
             jobs_queued: queued,
             jobs_running: running,
@@ -168,23 +188,23 @@ impl Store {
         before_ms: i64,
         limit: u32,
     ) -> Result<Vec<String>, StoreError> {
-        let rows: Vec<(String,)> = sqlx::query_as(
+        let rows: Vec<(String,)> = on_pool!(self, |pool| sqlx::query_as(&self.sql(
             "SELECT id FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled') \
-               AND finished_at < ? ORDER BY finished_at LIMIT ?",
-        )
+               AND finished_at < ? ORDER BY finished_at LIMIT ?"
+        ),)
         .bind(before_ms)
         .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
+        .fetch_all(pool)
+        .await?);
         Ok(rows.into_iter().map(|(id,)| id).collect())
     }
 
     pub async fn get_job(&self, id: &str) -> Result<Option<Job>, StoreError> {
         let sql = format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?");
-        let row: Option<JobRow> = sqlx::query_as(&sql)
+        let row: Option<JobRow> = on_pool!(self, |pool| sqlx::query_as(&self.sql(&sql))
             .bind(id)
-            .fetch_optional(&self.pool)
-            .await?;
+            .fetch_optional(pool)
+            .await?);
         row.map(Job::try_from).transpose()
     }
 
@@ -195,22 +215,22 @@ impl Store {
         let fetch = i64::from(q.limit) + 1;
         let sql = format!(
             "SELECT {JOB_COLUMNS} FROM jobs WHERE seq < ? AND (? IS NULL OR status = ?) \
-               AND (? = 0 OR owner IS ?) ORDER BY seq DESC LIMIT ?"
+               AND (NOT ? OR owner IS NOT DISTINCT FROM ?) ORDER BY seq DESC LIMIT ?"
         );
         let status = q.status.map(|s| s.as_str());
         let (scoped, owner) = match &q.owner {
             Some(owner) => (true, owner.as_deref()),
             None => (false, None),
         };
-        let rows: Vec<JobRow> = sqlx::query_as(&sql)
+        let rows: Vec<JobRow> = on_pool!(self, |pool| sqlx::query_as(&self.sql(&sql))
             .bind(before)
             .bind(status)
             .bind(status)
             .bind(scoped)
             .bind(owner)
             .bind(fetch)
-            .fetch_all(&self.pool)
-            .await?;
+            .fetch_all(pool)
+            .await?);
         let mut jobs = rows
             .into_iter()
             .map(Job::try_from)
@@ -226,19 +246,22 @@ impl Store {
 
     /// All jobs, of any status.
     pub async fn count_jobs(&self) -> Result<i64, StoreError> {
-        let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM jobs")
-            .fetch_one(&self.pool)
-            .await?;
+        let (n,): (i64,) = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT COUNT(*) FROM jobs")
+        )
+        .fetch_one(pool)
+        .await?);
         Ok(n)
     }
 
     pub async fn counts(&self) -> Result<Counts, StoreError> {
-        let (queued, running): (i64, i64) = sqlx::query_as(
-            "SELECT COALESCE(SUM(status = 'queued'), 0), COALESCE(SUM(status = 'running'), 0) \
-             FROM jobs WHERE status IN ('queued', 'running')",
-        )
-        .fetch_one(&self.pool)
-        .await?;
+        let (queued, running): (i64, i64) = on_pool!(self, |pool| sqlx::query_as(&self.sql(
+            "SELECT COUNT(*) FILTER (WHERE status = 'queued'), \
+                    COUNT(*) FILTER (WHERE status = 'running') \
+             FROM jobs WHERE status IN ('queued', 'running')"
+        ),)
+        .fetch_one(pool)
+        .await?);
         Ok(Counts { queued, running })
     }
 
@@ -253,24 +276,28 @@ impl Store {
         max_running_per_owner: u32,
     ) -> Result<Option<Job>, StoreError> {
         let now = now_ms();
+        // PostgreSQL: the subquery locks the row it picks and skips rows that another
+        // worker's claim has locked, so that concurrent claims take different jobs
+        // instead of queueing behind one another.
         let sql = format!(
             "UPDATE jobs SET status = 'running', lease_owner = ?, lease_expires_at = ?, \
                  started_at = COALESCE(started_at, ?), attempts = attempts + 1 \
              WHERE seq = (SELECT q.seq FROM jobs q \
                           WHERE q.status = 'queued' \
-                            AND (SELECT COUNT(*) FROM jobs r \
-                                 WHERE r.status = 'running' AND r.owner IS q.owner) < ? \
-                          ORDER BY q.seq LIMIT 1) \
+                            AND (SELECT COUNT(*) FROM jobs r WHERE r.status = 'running' \
+                                 AND r.owner IS NOT DISTINCT FROM q.owner) < ? \
+                          ORDER BY q.seq LIMIT 1{}) \
                AND status = 'queued' \
-             RETURNING {JOB_COLUMNS}"
+             RETURNING {JOB_COLUMNS}",
+            self.dialect().skip_locked("q")
         );
-        let row: Option<JobRow> = sqlx::query_as(&sql)
+        let row: Option<JobRow> = on_pool!(self, |pool| sqlx::query_as(&self.sql(&sql))
             .bind(owner)
             .bind(now + lease.as_millis() as i64)
             .bind(now)
             .bind(i64::from(max_running_per_owner))
-            .fetch_optional(&self.pool)
-            .await?;
+            .fetch_optional(pool)
+            .await?);
         row.map(Job::try_from).transpose()
     }
 
@@ -281,16 +308,16 @@ impl Store {
         owner: &str,
         lease: Duration,
     ) -> Result<Lease, StoreError> {
-        let row: Option<(bool,)> = sqlx::query_as(
+        let row: Option<(bool,)> = on_pool!(self, |pool| sqlx::query_as(&self.sql(
             "UPDATE jobs SET lease_expires_at = ? \
              WHERE id = ? AND status = 'running' AND lease_owner = ? \
-             RETURNING cancel_requested",
-        )
+             RETURNING cancel_requested"
+        ),)
         .bind(lease_until(lease))
         .bind(id)
         .bind(owner)
-        .fetch_optional(&self.pool)
-        .await?;
+        .fetch_optional(pool)
+        .await?);
         Ok(lease_from(row))
     }
 
@@ -302,17 +329,17 @@ impl Store {
         progress: &Progress,
         lease: Duration,
     ) -> Result<Lease, StoreError> {
-        let row: Option<(bool,)> = sqlx::query_as(
+        let row: Option<(bool,)> = on_pool!(self, |pool| sqlx::query_as(&self.sql(
             "UPDATE jobs SET progress = ?, lease_expires_at = ? \
              WHERE id = ? AND status = 'running' AND lease_owner = ? \
-             RETURNING cancel_requested",
-        )
+             RETURNING cancel_requested"
+        ),)
         .bind(to_json(progress)?)
         .bind(lease_until(lease))
         .bind(id)
         .bind(owner)
-        .fetch_optional(&self.pool)
-        .await?;
+        .fetch_optional(pool)
+        .await?);
         Ok(lease_from(row))
     }
 
@@ -326,19 +353,27 @@ impl Store {
         if rows.is_empty() {
             return Ok(());
         }
-        let mut tx = self.pool.begin().await?;
-        for row in rows {
-            sqlx::query(
-                "INSERT OR REPLACE INTO diagnostics (job_id, step, t, row) VALUES (?, ?, ?, ?)",
-            )
-            .bind(id)
-            .bind(row.step as i64)
-            .bind(row.t)
-            .bind(to_json(row)?)
-            .execute(&mut *tx)
-            .await?;
-        }
-        tx.commit().await?;
+        let sql = self.sql(
+            "INSERT INTO diagnostics (job_id, step, t, \"row\") VALUES (?, ?, ?, ?) \
+             ON CONFLICT (job_id, step) DO UPDATE SET t = excluded.t, \"row\" = excluded.\"row\"",
+        );
+        let encoded = rows
+            .iter()
+            .map(|row| Ok((row.step as i64, row.t, to_json(row)?)))
+            .collect::<Result<Vec<_>, StoreError>>()?;
+        on_pool!(self, |pool| {
+            let mut tx = pool.begin().await?;
+            for (step, t, text) in &encoded {
+                sqlx::query(&sql)
+                    .bind(id)
+                    .bind(step)
+                    .bind(t)
+                    .bind(text)
+                    .execute(&mut *tx)
+                    .await?;
+            }
+            tx.commit().await?;
+        });
         Ok(())
     }
 
@@ -351,14 +386,16 @@ impl Store {
         limit: u32,
     ) -> Result<Vec<DiagnosticsRow>, StoreError> {
         let since = since_step.map_or(-1, |s| s.min(i64::MAX as u64) as i64);
-        let rows: Vec<DiagnosticsDbRow> = sqlx::query_as(
-            "SELECT row FROM diagnostics WHERE job_id = ? AND step > ? ORDER BY step LIMIT ?",
-        )
+        let rows: Vec<DiagnosticsDbRow> = on_pool!(self, |pool| {
+            sqlx::query_as(&self.sql(
+            "SELECT \"row\" FROM diagnostics WHERE job_id = ? AND step > ? ORDER BY step LIMIT ?"
+        ),)
         .bind(id)
         .bind(since)
         .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
+        .fetch_all(pool)
+        .await?
+        });
         rows.into_iter().map(DiagnosticsRow::try_from).collect()
     }
 
@@ -368,60 +405,73 @@ impl Store {
         id: &str,
         after_t: Option<f64>,
     ) -> Result<(), StoreError> {
-        sqlx::query("DELETE FROM diagnostics WHERE job_id = ? AND (? IS NULL OR t > ?)")
-            .bind(id)
-            .bind(after_t)
-            .bind(after_t)
-            .execute(&self.pool)
-            .await?;
+        on_pool!(self, |pool| sqlx::query(&self.sql(
+            "DELETE FROM diagnostics WHERE job_id = ? AND (? IS NULL OR t > ?)"
+        ))
+        .bind(id)
+        .bind(after_t)
+        .bind(after_t)
+        .execute(pool)
+        .await?
+        .rows_affected());
         Ok(())
     }
 
     /// Records a snapshot that is complete on disk. A resumed run writes the snapshots
     /// after its restart point again (bitwise the same), so an index is stored once.
     pub async fn add_snapshot(&self, id: &str, rec: &SnapshotRecord) -> Result<(), StoreError> {
-        sqlx::query(
-            "INSERT OR REPLACE INTO snapshots (job_id, idx, t_bits, path, bytes, sha256) \
-             VALUES (?, ?, ?, ?, ?, ?)",
-        )
+        on_pool!(self, |pool| sqlx::query(&self.sql(
+            "INSERT INTO snapshots (job_id, idx, t_bits, path, bytes, sha256) \
+             VALUES (?, ?, ?, ?, ?, ?) \
+             ON CONFLICT (job_id, idx) DO UPDATE SET t_bits = excluded.t_bits, \
+               path = excluded.path, bytes = excluded.bytes, sha256 = excluded.sha256"
+        ),)
         .bind(id)
         .bind(i64::from(rec.index))
         .bind(rec.t_bits as i64)
         .bind(&rec.file)
         .bind(rec.bytes as i64)
         .bind(&rec.sha256)
-        .execute(&self.pool)
-        .await?;
+        .execute(pool)
+        .await?
+        .rows_affected());
         Ok(())
     }
 
     pub async fn list_snapshots(&self, id: &str) -> Result<Vec<Snapshot>, StoreError> {
-        let rows: Vec<SnapshotRow> = sqlx::query_as(
-            "SELECT idx, t_bits, path, bytes, sha256 FROM snapshots WHERE job_id = ? ORDER BY idx",
-        )
+        let rows: Vec<SnapshotRow> = on_pool!(self, |pool| {
+            sqlx::query_as(&self.sql(
+            "SELECT idx, t_bits, path, bytes, sha256 FROM snapshots WHERE job_id = ? ORDER BY idx"
+        ),)
         .bind(id)
-        .fetch_all(&self.pool)
-        .await?;
+        .fetch_all(pool)
+        .await?
+        });
         Ok(rows.into_iter().map(Snapshot::from).collect())
     }
 
     pub async fn get_snapshot(&self, id: &str, index: u32) -> Result<Option<Snapshot>, StoreError> {
-        let row: Option<SnapshotRow> = sqlx::query_as(
-            "SELECT idx, t_bits, path, bytes, sha256 FROM snapshots WHERE job_id = ? AND idx = ?",
-        )
+        let row: Option<SnapshotRow> = on_pool!(self, |pool| {
+            sqlx::query_as(&self.sql(
+            "SELECT idx, t_bits, path, bytes, sha256 FROM snapshots WHERE job_id = ? AND idx = ?"
+        ),)
         .bind(id)
         .bind(i64::from(index))
-        .fetch_optional(&self.pool)
-        .await?;
+        .fetch_optional(pool)
+        .await?
+        });
         Ok(row.map(Snapshot::from))
     }
 
     pub async fn delete_snapshot(&self, id: &str, index: u32) -> Result<(), StoreError> {
-        sqlx::query("DELETE FROM snapshots WHERE job_id = ? AND idx = ?")
-            .bind(id)
-            .bind(i64::from(index))
-            .execute(&self.pool)
-            .await?;
+        on_pool!(self, |pool| sqlx::query(
+            &self.sql("DELETE FROM snapshots WHERE job_id = ? AND idx = ?")
+        )
+        .bind(id)
+        .bind(i64::from(index))
+        .execute(pool)
+        .await?
+        .rows_affected());
         Ok(())
     }
 
@@ -432,33 +482,35 @@ impl Store {
             Ending::Failed { error } => (JobStatus::Failed, Some(to_json(error)?), None),
             Ending::Cancelled => (JobStatus::Cancelled, None, None),
         };
-        let done = sqlx::query(
+        let done = on_pool!(self, |pool| sqlx::query(&self.sql(
             "UPDATE jobs SET status = ?, error = ?, summary = ?, finished_at = ?, \
                  lease_owner = NULL, lease_expires_at = NULL \
-             WHERE id = ? AND status = 'running' AND lease_owner = ?",
-        )
+             WHERE id = ? AND status = 'running' AND lease_owner = ?"
+        ),)
         .bind(status.as_str())
         .bind(error)
         .bind(summary)
         .bind(now_ms())
         .bind(id)
         .bind(owner)
-        .execute(&self.pool)
-        .await?;
-        Ok(done.rows_affected() == 1)
+        .execute(pool)
+        .await?
+        .rows_affected());
+        Ok(done == 1)
     }
 
     /// Puts `owner`'s running job back in the queue (a shutdown): it resumes later.
     pub async fn requeue(&self, id: &str, owner: &str) -> Result<bool, StoreError> {
-        let done = sqlx::query(
+        let done = on_pool!(self, |pool| sqlx::query(&self.sql(
             "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_expires_at = NULL \
-             WHERE id = ? AND status = 'running' AND lease_owner = ?",
-        )
+             WHERE id = ? AND status = 'running' AND lease_owner = ?"
+        ),)
         .bind(id)
         .bind(owner)
-        .execute(&self.pool)
-        .await?;
-        Ok(done.rows_affected() == 1)
+        .execute(pool)
+        .await?
+        .rows_affected());
+        Ok(done == 1)
     }
 
     /// Takes back running jobs whose process is gone: every running job (`Orphans::All`,
@@ -481,53 +533,61 @@ impl Store {
             step: None,
             particle: None,
         })?;
-        let mut tx = self.pool.begin().await?;
-        let failed = sqlx::query(
+        let fail = self.sql(
             "UPDATE jobs SET status = 'failed', crashes = crashes + 1, error = ?, \
                  finished_at = ?, lease_owner = NULL, lease_expires_at = NULL \
              WHERE status = 'running' AND COALESCE(lease_expires_at, 0) < ? \
                AND crashes + 1 >= ?",
-        )
-        .bind(&error)
-        .bind(now)
-        .bind(expired_before)
-        .bind(MAX_CRASHES)
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
-        let requeued = sqlx::query(
+        );
+        let requeue = self.sql(
             "UPDATE jobs SET status = 'queued', crashes = crashes + 1, \
                  lease_owner = NULL, lease_expires_at = NULL \
              WHERE status = 'running' AND COALESCE(lease_expires_at, 0) < ?",
-        )
-        .bind(expired_before)
-        .execute(&mut *tx)
-        .await?
-        .rows_affected();
-        tx.commit().await?;
+        );
+        let (failed, requeued) = on_pool!(self, |pool| {
+            let mut tx = pool.begin().await?;
+            let failed = sqlx::query(&fail)
+                .bind(&error)
+                .bind(now)
+                .bind(expired_before)
+                .bind(MAX_CRASHES)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+            let requeued = sqlx::query(&requeue)
+                .bind(expired_before)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected();
+            tx.commit().await?;
+            (failed, requeued)
+        });
         Ok(Recovered { requeued, failed })
     }
 
     /// Cancels a queued job at once (it never starts), or marks a running one for its
     /// worker to stop. Atomic against `claim_next`: a job is either claimed or cancelled.
     pub async fn cancel(&self, id: &str) -> Result<CancelState, StoreError> {
-        let queued = sqlx::query(
-            "UPDATE jobs SET status = 'cancelled', finished_at = ?, cancel_requested = 1 \
-             WHERE id = ? AND status = 'queued'",
-        )
+        let queued = on_pool!(self, |pool| sqlx::query(&self.sql(
+            "UPDATE jobs SET status = 'cancelled', finished_at = ?, cancel_requested = TRUE \
+             WHERE id = ? AND status = 'queued'"
+        ),)
         .bind(now_ms())
         .bind(id)
-        .execute(&self.pool)
-        .await?;
-        if queued.rows_affected() == 1 {
+        .execute(pool)
+        .await?
+        .rows_affected());
+        if queued == 1 {
             return Ok(CancelState::Cancelled);
         }
-        let running =
-            sqlx::query("UPDATE jobs SET cancel_requested = 1 WHERE id = ? AND status = 'running'")
-                .bind(id)
-                .execute(&self.pool)
-                .await?;
-        if running.rows_affected() == 1 {
+        let running = on_pool!(self, |pool| sqlx::query(&self.sql(
+            "UPDATE jobs SET cancel_requested = TRUE WHERE id = ? AND status = 'running'"
+        ))
+        .bind(id)
+        .execute(pool)
+        .await?
+        .rows_affected());
+        if running == 1 {
             return Ok(CancelState::Requested);
         }
         Ok(match self.get_job(id).await? {
@@ -537,10 +597,12 @@ impl Store {
     }
 
     pub async fn cancel_requested(&self, id: &str) -> Result<bool, StoreError> {
-        let row: Option<(bool,)> = sqlx::query_as("SELECT cancel_requested FROM jobs WHERE id = ?")
-            .bind(id)
-            .fetch_optional(&self.pool)
-            .await?;
+        let row: Option<(bool,)> = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT cancel_requested FROM jobs WHERE id = ?")
+        )
+        .bind(id)
+        .fetch_optional(pool)
+        .await?);
         Ok(row.is_some_and(|(c,)| c))
     }
 
@@ -548,17 +610,19 @@ impl Store {
     /// queued or running job starts from one of its snapshots: one statement, as for
     /// uploads, so that no branch can be queued between the check and the delete.
     pub async fn delete_finished(&self, id: &str) -> Result<Deleted, StoreError> {
-        let done = sqlx::query(
+        let done = on_pool!(self, |pool| sqlx::query(&self.sql(&format!(
             "DELETE FROM jobs WHERE id = ? AND status IN ('succeeded', 'failed', 'cancelled') \
              AND NOT EXISTS (SELECT 1 FROM jobs AS branch \
                WHERE branch.status IN ('queued', 'running') \
-               AND json_extract(branch.spec, '$.initial_conditions.job') = ?)",
-        )
+               AND {} = ?)",
+            self.dialect().json_field("branch.spec", "initial_conditions", "job")
+        )),)
         .bind(id)
         .bind(id)
-        .execute(&self.pool)
-        .await?;
-        if done.rows_affected() == 1 {
+        .execute(pool)
+        .await?
+        .rows_affected());
+        if done == 1 {
             return Ok(Deleted::Deleted);
         }
         Ok(match self.get_job(id).await? {

@@ -1,24 +1,41 @@
-//! The job store: jobs, their diagnostics rows and their snapshots, in SQLite.
+//! The job store: jobs, their diagnostics rows and their snapshots, in SQLite (embedded,
+//! one host) or PostgreSQL (a server that many worker hosts share).
 //!
 //! **Architecture Invariant**: all SQL of the service lives in this module (the queries in
-//! `jobs.rs`); callers see [`Store`]'s methods and the types of [`models`]. A PostgreSQL
-//! store shared by many worker hosts would implement the same methods; the lease columns
-//! (`lease_owner`, `lease_expires_at`) are there so that one host can take over another's
-//! expired job.
+//! `jobs.rs`, `tokens.rs`, `uploads.rs`); callers see [`Store`]'s methods and the types of
+//! [`models`], whichever database is behind it. Each query is written once, in the SQL
+//! both databases share, with `?` placeholders; [`Store::sql`] numbers them (`$1`, ...)
+//! for PostgreSQL, and [`Dialect`] holds the few fragments that differ (JSON fields, row
+//! locks). The lease columns (`lease_owner`, `lease_expires_at`) let one host take over
+//! another's expired job.
 //!
 //! Depends on `driver` (for its record types) and `spec`; never on the API or the engine.
 
+/// Runs `$body` with `$pool` bound to the store's pool, whichever database it is: the
+/// body is compiled once per database, so that sqlx's typed queries fit each.
+macro_rules! on_pool {
+    ($store:expr, |$pool:ident| $body:expr) => {
+        match &$store.pool {
+            $crate::store::Pool::Sqlite($pool) => $body,
+            $crate::store::Pool::Postgres($pool) => $body,
+        }
+    };
+}
+
 mod jobs;
 pub mod models;
+pub mod testing;
 mod tokens;
 mod uploads;
+mod url;
 
 use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
+use sqlx::postgres::PgPoolOptions;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::SqlitePool;
+use sqlx::{PgPool, SqlitePool};
 
 pub use jobs::MAX_CRASHES;
 pub use models::{
@@ -27,6 +44,7 @@ pub use models::{
 };
 pub use tokens::{Token, TokenRecord};
 pub use uploads::{Upload, UploadDeleted};
+pub use url::{redact, StoreUrl, StoreUrlError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -42,11 +60,63 @@ pub enum StoreError {
     Encode(String),
 }
 
-/// The SQLite job store. Cheap to clone (a pool handle).
+/// The job store. Cheap to clone (a pool handle).
 #[derive(Debug, Clone)]
 pub struct Store {
-    pool: SqlitePool,
+    pool: Pool,
 }
+
+/// The two databases: an enum rather than a trait object, so that every query is one
+/// method of [`Store`] with one body (see `on_pool!`), not two implementations to keep
+/// in step.
+#[derive(Debug, Clone)]
+pub(crate) enum Pool {
+    Sqlite(SqlitePool),
+    Postgres(PgPool),
+}
+
+/// Which SQL a query is written in: the fragments where SQLite and PostgreSQL differ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Dialect {
+    Sqlite,
+    Postgres,
+}
+
+impl Dialect {
+    /// The text of the JSON field `outer.inner` of the JSON text `expr`, NULL if absent.
+    fn json_field(self, expr: &str, outer: &str, inner: &str) -> String {
+        match self {
+            Dialect::Sqlite => format!("json_extract({expr}, '$.{outer}.{inner}')"),
+            Dialect::Postgres => format!("(CAST({expr} AS jsonb) -> '{outer}' ->> '{inner}')"),
+        }
+    }
+
+    /// Locks the chosen row of `table` for the claiming transaction and skips rows that
+    /// another claim holds (PostgreSQL); SQLite serialises writers, so it needs none.
+    fn skip_locked(self, table: &str) -> String {
+        match self {
+            Dialect::Sqlite => String::new(),
+            Dialect::Postgres => format!(" FOR UPDATE OF {table} SKIP LOCKED"),
+        }
+    }
+}
+
+impl Dialect {
+    /// A statement that makes concurrent submissions take turns until their transaction
+    /// ends, so that a quota checked inside one is not overshot by another (SQLite
+    /// serialises writers already). The key is arbitrary, fixed: "spmhd" in ASCII.
+    fn queue_lock(self) -> Option<&'static str> {
+        match self {
+            Dialect::Sqlite => None,
+            Dialect::Postgres => Some("SELECT pg_advisory_xact_lock(495874485604)"),
+        }
+    }
+}
+
+/// Connections a PostgreSQL store keeps per process (an API or a worker host).
+const PG_CONNECTIONS: u32 = 8;
+/// How long opening a connection may take before the store counts as unreachable.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// Unix milliseconds now.
 pub fn now_ms() -> i64 {
@@ -73,11 +143,91 @@ impl Store {
             .connect_with(options)
             .await?;
         sqlx::migrate!("./migrations").run(&pool).await?;
-        Ok(Store { pool })
+        Ok(Store {
+            pool: Pool::Sqlite(pool),
+        })
+    }
+
+    /// Connects to the PostgreSQL server of `url` (`postgres://...`) and runs the
+    /// migrations of `migrations/postgres/`. Many processes may do so at once: the
+    /// migrator takes an advisory lock.
+    pub async fn open_postgres(url: &str) -> Result<Store, StoreError> {
+        let pool = PgPoolOptions::new()
+            .max_connections(PG_CONNECTIONS)
+            .acquire_timeout(CONNECT_TIMEOUT)
+            .connect(url)
+            .await?;
+        sqlx::migrate!("./migrations/postgres").run(&pool).await?;
+        Ok(Store {
+            pool: Pool::Postgres(pool),
+        })
+    }
+
+    /// Opens the store `url` names.
+    pub async fn connect(url: &StoreUrl) -> Result<Store, StoreError> {
+        match url {
+            StoreUrl::Sqlite(path) => {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir).map_err(|e| {
+                        StoreError::Encode(format!("creating {}: {e}", dir.display()))
+                    })?;
+                }
+                Store::open(path).await
+            }
+            StoreUrl::Postgres(url) => Store::open_postgres(url).await,
+        }
+    }
+
+    /// Whether many hosts may share this store (PostgreSQL).
+    pub fn is_shared(&self) -> bool {
+        matches!(self.pool, Pool::Postgres(_))
+    }
+
+    fn dialect(&self) -> Dialect {
+        match self.pool {
+            Pool::Sqlite(_) => Dialect::Sqlite,
+            Pool::Postgres(_) => Dialect::Postgres,
+        }
+    }
+
+    /// `sql` with its `?` placeholders as the database wants them: as they are for
+    /// SQLite, numbered `$1, $2, ...` in order for PostgreSQL. (No query of the store has
+    /// a `?` inside a string literal.)
+    fn sql(&self, sql: &str) -> String {
+        match self.dialect() {
+            Dialect::Sqlite => sql.to_string(),
+            Dialect::Postgres => number_placeholders(sql),
+        }
     }
 
     /// Closes the pool, waiting for connections to be returned.
     pub async fn close(&self) {
-        self.pool.close().await;
+        on_pool!(self, |pool| pool.close().await)
+    }
+}
+
+fn number_placeholders(sql: &str) -> String {
+    let mut out = String::with_capacity(sql.len() + 16);
+    let mut n = 0;
+    for c in sql.chars() {
+        if c == '?' {
+            n += 1;
+            out.push('$');
+            out.push_str(&n.to_string());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn placeholders_are_numbered_in_order() {
+        assert_eq!(
+            super::number_placeholders("SELECT ? WHERE a = ? AND b IS NOT DISTINCT FROM ?"),
+            "SELECT $1 WHERE a = $2 AND b IS NOT DISTINCT FROM $3"
+        );
     }
 }

@@ -43,17 +43,18 @@ impl Store {
     pub async fn create_token(&self, name: &str, admin: bool) -> Result<Option<Token>, StoreError> {
         let secret = new_secret();
         let created_at = now_ms();
-        let done = sqlx::query(
+        let done = on_pool!(self, |pool| sqlx::query(&self.sql(
             "INSERT INTO tokens (name, hash, admin, created_at) VALUES (?, ?, ?, ?) \
-             ON CONFLICT (name) DO NOTHING",
-        )
+             ON CONFLICT (name) DO NOTHING"
+        ),)
         .bind(name)
         .bind(token_hash(&secret))
         .bind(admin)
         .bind(created_at)
-        .execute(&self.pool)
-        .await?;
-        if done.rows_affected() == 0 {
+        .execute(pool)
+        .await?
+        .rows_affected());
+        if done == 0 {
             return Ok(None);
         }
         Ok(Some(Token {
@@ -67,10 +68,11 @@ impl Store {
     }
 
     pub async fn list_tokens(&self) -> Result<Vec<TokenRecord>, StoreError> {
-        let rows: Vec<(String, bool, i64)> =
-            sqlx::query_as("SELECT name, admin, created_at FROM tokens ORDER BY name")
-                .fetch_all(&self.pool)
-                .await?;
+        let rows: Vec<(String, bool, i64)> = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT name, admin, created_at FROM tokens ORDER BY name")
+        )
+        .fetch_all(pool)
+        .await?);
         Ok(rows
             .into_iter()
             .map(|(name, admin, created_at)| TokenRecord {
@@ -83,28 +85,34 @@ impl Store {
 
     /// Revokes the token `name`; `false` if there is none. Its jobs keep their owner.
     pub async fn revoke_token(&self, name: &str) -> Result<bool, StoreError> {
-        let done = sqlx::query("DELETE FROM tokens WHERE name = ?")
-            .bind(name)
-            .execute(&self.pool)
-            .await?;
-        Ok(done.rows_affected() == 1)
+        let done = on_pool!(self, |pool| sqlx::query(
+            &self.sql("DELETE FROM tokens WHERE name = ?")
+        )
+        .bind(name)
+        .execute(pool)
+        .await?
+        .rows_affected());
+        Ok(done == 1)
     }
 
     /// Whether any token exists: once one does, every `/v1` route asks for one.
     pub async fn has_tokens(&self) -> Result<bool, StoreError> {
-        let (n,): (i64,) = sqlx::query_as("SELECT EXISTS (SELECT 1 FROM tokens)")
-            .fetch_one(&self.pool)
-            .await?;
-        Ok(n != 0)
+        let (any,): (bool,) = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT EXISTS (SELECT 1 FROM tokens)")
+        )
+        .fetch_one(pool)
+        .await?);
+        Ok(any)
     }
 
     /// The token whose secret is `secret`, if any.
     pub async fn find_token(&self, secret: &str) -> Result<Option<TokenRecord>, StoreError> {
-        let row: Option<(String, bool, i64)> =
-            sqlx::query_as("SELECT name, admin, created_at FROM tokens WHERE hash = ?")
-                .bind(token_hash(secret))
-                .fetch_optional(&self.pool)
-                .await?;
+        let row: Option<(String, bool, i64)> = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT name, admin, created_at FROM tokens WHERE hash = ?")
+        )
+        .bind(token_hash(secret))
+        .fetch_optional(pool)
+        .await?);
         Ok(row.map(|(name, admin, created_at)| TokenRecord {
             name,
             admin,
@@ -140,10 +148,11 @@ mod tests {
             Some(t.record.clone())
         );
         assert_eq!(store.find_token("spmhd_guess").await.unwrap(), None);
-        let (stored,): (String,) = sqlx::query_as("SELECT hash FROM tokens")
-            .fetch_one(&store.pool)
-            .await
-            .unwrap();
+        let (stored,): (String,) =
+            on_pool!(store, |pool| sqlx::query_as("SELECT hash FROM tokens")
+                .fetch_one(pool)
+                .await
+                .unwrap());
         assert_eq!(stored, token_hash(&t.secret));
         assert_ne!(stored, t.secret);
         assert!(store.revoke_token("alice").await.unwrap());

@@ -40,8 +40,12 @@ fn from_row(r: UploadRow) -> Result<Upload, StoreError> {
 
 /// Jobs that still need their initial conditions: they have not started (the worker
 /// links the file into the job's folder when it does) or are running.
-const IN_USE: &str = "SELECT 1 FROM jobs WHERE status IN ('queued', 'running') \
-     AND json_extract(spec, '$.initial_conditions.upload') = ?";
+fn in_use(d: super::Dialect) -> String {
+    format!(
+        "SELECT 1 FROM jobs WHERE status IN ('queued', 'running') AND {} = ?",
+        d.json_field("spec", "initial_conditions", "upload")
+    )
+}
 
 impl Store {
     /// Records upload `id` (its file already in place).
@@ -55,18 +59,19 @@ impl Store {
     ) -> Result<Upload, StoreError> {
         let text = serde_json::to_string(summary).map_err(|e| StoreError::Encode(e.to_string()))?;
         let now = now_ms();
-        sqlx::query(
+        on_pool!(self, |pool| sqlx::query(&self.sql(
             "INSERT INTO uploads (id, owner, bytes, sha256, summary, created_at) \
-             VALUES (?, ?, ?, ?, ?, ?)",
-        )
+             VALUES (?, ?, ?, ?, ?, ?)"
+        ),)
         .bind(id)
         .bind(owner)
         .bind(i64::try_from(bytes).unwrap_or(i64::MAX))
         .bind(sha256)
         .bind(&text)
         .bind(now)
-        .execute(&self.pool)
-        .await?;
+        .execute(pool)
+        .await?
+        .rows_affected());
         Ok(Upload {
             id: id.to_string(),
             owner: owner.map(str::to_string),
@@ -78,35 +83,40 @@ impl Store {
     }
 
     pub async fn get_upload(&self, id: &str) -> Result<Option<Upload>, StoreError> {
-        let row: Option<UploadRow> = sqlx::query_as(
-            "SELECT id, owner, bytes, sha256, summary, created_at FROM uploads WHERE id = ?",
-        )
+        let row: Option<UploadRow> = on_pool!(self, |pool| sqlx::query_as(&self.sql(
+            "SELECT id, owner, bytes, sha256, summary, created_at FROM uploads WHERE id = ?"
+        ),)
         .bind(id)
-        .fetch_optional(&self.pool)
-        .await?;
+        .fetch_optional(pool)
+        .await?);
         row.map(from_row).transpose()
     }
 
     /// Whether upload `id` exists, and if so the token that owns it.
     pub async fn upload_owner(&self, id: &str) -> Result<Option<Option<String>>, StoreError> {
-        let row: Option<(Option<String>,)> =
-            sqlx::query_as("SELECT owner FROM uploads WHERE id = ?")
-                .bind(id)
-                .fetch_optional(&self.pool)
-                .await?;
+        let row: Option<(Option<String>,)> = on_pool!(self, |pool| sqlx::query_as(
+            &self.sql("SELECT owner FROM uploads WHERE id = ?")
+        )
+        .bind(id)
+        .fetch_optional(pool)
+        .await?);
         Ok(row.map(|r| r.0))
     }
 
     /// Deletes upload `id` unless a queued or running job starts from it (one statement,
     /// so that no job can be found unused and then claimed between check and delete).
     pub async fn delete_upload(&self, id: &str) -> Result<UploadDeleted, StoreError> {
-        let sql = format!("DELETE FROM uploads WHERE id = ? AND NOT EXISTS ({IN_USE})");
-        let done = sqlx::query(&sql)
+        let sql = format!(
+            "DELETE FROM uploads WHERE id = ? AND NOT EXISTS ({})",
+            in_use(self.dialect())
+        );
+        let done = on_pool!(self, |pool| sqlx::query(&self.sql(&sql))
             .bind(id)
             .bind(id)
-            .execute(&self.pool)
-            .await?;
-        if done.rows_affected() == 1 {
+            .execute(pool)
+            .await?
+            .rows_affected());
+        if done == 1 {
             return Ok(UploadDeleted::Deleted);
         }
         Ok(match self.upload_owner(id).await? {

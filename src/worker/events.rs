@@ -1,7 +1,7 @@
 //! Fan-out of a job's live events to its SSE subscribers: one `tokio::sync::broadcast`
 //! channel per job that someone is watching or that is running.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::{Arc, Mutex};
 
 use serde::Serialize;
@@ -76,6 +76,15 @@ impl EventHub {
         if map.get(id).is_some_and(|tx| tx.receiver_count() == 0) {
             map.remove(id);
         }
+    }
+
+    /// The jobs that someone subscribes to now.
+    pub fn watched(&self) -> HashSet<String> {
+        let map = self.channels.lock().unwrap_or_else(|e| e.into_inner());
+        map.iter()
+            .filter(|(_, tx)| tx.receiver_count() > 0)
+            .map(|(id, _)| id.clone())
+            .collect()
     }
 
     /// Channels open now (for tests of the hub's bookkeeping).

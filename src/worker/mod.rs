@@ -11,6 +11,8 @@
 //! thin. Depends on `store`, `driver` and `spec`; knows nothing of HTTP.
 
 pub mod events;
+mod relay;
+mod retry;
 mod run;
 
 use std::collections::HashMap;
@@ -117,7 +119,7 @@ struct Inner {
     hub: EventHub,
     runner: Arc<dyn JobRunner>,
     config: WorkerConfig,
-    /// This server instance, as the lease owner.
+    /// This server instance, as the lease owner: `PID-UUID`.
     instance: String,
     notify: Notify,
     shutdown: CancellationToken,
@@ -159,13 +161,21 @@ impl WorkerHandle {
                 hub,
                 runner,
                 config,
-                instance: uuid::Uuid::new_v4().to_string(),
+                // The process id first, so that an operator (or a test) can tell from
+                // a job's `lease_owner` which process on which host runs it.
+                instance: format!("{}-{}", std::process::id(), uuid::Uuid::new_v4()),
                 notify: Notify::new(),
                 shutdown: CancellationToken::new(),
                 running: Mutex::new(HashMap::new()),
                 tasks: Mutex::new(Vec::new()),
             }),
         }
+    }
+
+    /// Starts relaying the events of jobs that run in other processes to this process's
+    /// SSE subscribers (see `relay.rs`); ends at shutdown. Call inside a tokio runtime.
+    pub fn start_relay(&self) {
+        tokio::spawn(relay::relay(self.inner.clone()));
     }
 
     /// Starts the worker tasks, each with its own rayon pool. Call inside a tokio runtime.
@@ -285,6 +295,7 @@ impl WorkerHandle {
 
 async fn worker_loop(inner: Arc<Inner>, pool: Arc<rayon::ThreadPool>) {
     let mut last_recovery: Option<std::time::Instant> = None;
+    let mut backoff = retry::Backoff::default();
     loop {
         if inner.shutdown.is_cancelled() {
             break;
@@ -319,9 +330,16 @@ async fn worker_loop(inner: Arc<Inner>, pool: Arc<rayon::ThreadPool>) {
                 }
             }
             Err(e) => {
-                tracing::error!(error = %e, "claiming a job");
-                tokio::time::sleep(Duration::from_secs(1)).await;
+                // The store is unreachable (or failing): wait longer each time, up to a
+                // cap, and try again; nothing is lost, since nothing was claimed.
+                let pause = backoff.next();
+                tracing::error!(error = %e, ?pause, "claiming a job; retrying");
+                if !retry::pause_unless(&inner.shutdown, pause).await {
+                    break;
+                }
+                continue;
             }
         }
+        backoff.reset();
     }
 }

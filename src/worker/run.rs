@@ -21,6 +21,12 @@ use super::{Inner, JobEvent, StatusEvent, RUN, STOP_CANCEL, STOP_LOST, STOP_SHUT
 const PROGRESS_EVERY: Duration = Duration::from_millis(250);
 /// Diagnostics rows are written in batches, at least this often.
 const FLUSH_EVERY: Duration = Duration::from_millis(250);
+/// A running job reads its cancel flag from the store at least this often, even between
+/// progress reports, so that a cancel sent to any host reaches it within a second.
+const CANCEL_CHECK_EVERY: Duration = Duration::from_millis(500);
+/// Diagnostics rows held while the store is unreachable; beyond it the oldest are
+/// dropped from the store's copy (`diagnostics.jsonl` in the job's folder keeps all).
+const MAX_HELD_ROWS: usize = 100_000;
 
 /// The engine's side: forwards events and answers with the job's stop flag.
 struct ChannelObserver {
@@ -306,7 +312,11 @@ async fn end(inner: &Inner, id: &str, ending: Ending) {
         Ending::Failed { error } => (JobStatus::Failed, Some(error.clone())),
         Ending::Cancelled => (JobStatus::Cancelled, None),
     };
-    match inner.store.finish(id, &inner.instance, &ending).await {
+    // A finished run's result is retried while the store is away: it is the work.
+    let finished = super::retry::until_stored("recording the end of a job", || {
+        inner.store.finish(id, &inner.instance, &ending)
+    });
+    match finished.await {
         Ok(true) => tracing::info!(%status, "job ended"),
         Ok(false) => {
             tracing::warn!(%status, "job ended here but is no longer ours; not recorded");
@@ -401,7 +411,10 @@ impl<'a> Recorder<'a> {
                 // Rows up to the snapshot first, so that the store never lists a
                 // restart point without the rows that lead to it.
                 self.flush_diagnostics().await;
-                if let Err(e) = self.inner.store.add_snapshot(self.id, &record).await {
+                let added = super::retry::until_stored("recording a snapshot", || {
+                    self.inner.store.add_snapshot(self.id, &record)
+                });
+                if let Err(e) = added.await {
                     tracing::error!(error = %e, index = record.index, "recording a snapshot");
                 }
                 tracing::debug!(index = record.index, "snapshot");
@@ -417,7 +430,7 @@ impl<'a> Recorder<'a> {
         if let Some(p) = self.pending_progress.take() {
             self.progress(p).await;
         }
-        if self.last_renew.elapsed() >= self.inner.config.lease / 4 {
+        if self.last_renew.elapsed() >= (self.inner.config.lease / 4).min(CANCEL_CHECK_EVERY) {
             let lease = self
                 .inner
                 .store
@@ -463,7 +476,11 @@ impl<'a> Recorder<'a> {
         }
         let rows = std::mem::take(&mut self.diagnostics);
         if let Err(e) = self.inner.store.add_diagnostics(self.id, &rows).await {
-            tracing::error!(error = %e, rows = rows.len(), "recording diagnostics");
+            // Kept for the next flush: the store may be back by then.
+            tracing::warn!(error = %e, rows = rows.len(), "recording diagnostics; held");
+            self.diagnostics = rows;
+            let over = self.diagnostics.len().saturating_sub(MAX_HELD_ROWS);
+            self.diagnostics.drain(..over);
         }
     }
 }
