@@ -7,7 +7,8 @@
 //! (largest and mean) as a fraction of the rank's own particles, and the number of
 //! ranks each rank exchanges with.
 //!
-//! `cargo bench --profile dev --bench halo [-- N1 N2 ...]` (particles per side).
+//! `cargo bench --profile dev --bench halo [-- SIDE ... [p=P,P,...]]` (particles per
+//! side; the rank counts, by default 2 to 1,024).
 
 use rayon::prelude::*;
 
@@ -128,10 +129,14 @@ fn halo(side: usize, place: &[u32], ranks: usize, offs: &[[i64; 3]]) -> Halo {
 }
 
 fn main() {
-    let sides: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let sides: Vec<usize> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let ranks: Vec<usize> = args
+        .iter()
+        .find_map(|a| a.strip_prefix("p="))
+        .map_or(RANKS.to_vec(), |list| {
+            list.split(',').filter_map(|p| p.parse().ok()).collect()
+        });
     let sides = if sides.is_empty() {
         vec![46, 100, 215]
     } else {
@@ -143,7 +148,7 @@ fn main() {
     for side in sides {
         let place = places(side);
         let n = place.len();
-        for ranks in RANKS {
+        for &ranks in &ranks {
             if ranks > n / 8 {
                 continue;
             }

@@ -187,7 +187,7 @@ async fn a_job_goes_from_queued_to_succeeded_with_its_rows_on_both_stores() {
         assert!(done.lease_owner.is_none() && done.finished_at.is_some());
         assert_eq!(
             store.finished_before(i64::MAX, 10).await.unwrap(),
-            [a.id.clone()]
+            std::slice::from_ref(&a.id)
         );
         assert_eq!(
             store.delete_finished(&b.id).await.unwrap(),
@@ -306,7 +306,10 @@ async fn tokens_and_uploads_behave_alike_on_both_stores() {
             store.find_token(&t.secret).await.unwrap(),
             Some(t.record.clone())
         );
-        assert_eq!(store.list_tokens().await.unwrap(), [t.record.clone()]);
+        assert_eq!(
+            store.list_tokens().await.unwrap(),
+            std::slice::from_ref(&t.record)
+        );
         assert!(store.revoke_token("alice").await.unwrap());
         assert!(!store.has_tokens().await.unwrap());
 

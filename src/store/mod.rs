@@ -35,7 +35,7 @@ use std::time::Duration;
 
 use sqlx::postgres::PgPoolOptions;
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
-use sqlx::{PgPool, SqlitePool};
+use sqlx::{Connection, PgConnection, PgPool, SqlitePool};
 
 pub use jobs::MAX_CRASHES;
 pub use models::{
@@ -58,6 +58,9 @@ pub enum StoreError {
     Corrupt(String),
     #[error("{0}")]
     Encode(String),
+    /// No database answered at the address given.
+    #[error("no answer within {0:?}")]
+    NoAnswer(Duration),
 }
 
 /// The job store. Cheap to clone (a pool handle).
@@ -152,6 +155,12 @@ impl Store {
     /// migrations of `migrations/postgres/`. Many processes may do so at once: the
     /// migrator takes an advisory lock.
     pub async fn open_postgres(url: &str) -> Result<Store, StoreError> {
+        // One connection first: the pool retries until its timeout and then reports only
+        // that it timed out, where this says why (refused, bad password, no database).
+        match tokio::time::timeout(CONNECT_TIMEOUT, PgConnection::connect(url)).await {
+            Ok(first) => first?.close().await?,
+            Err(_) => return Err(StoreError::NoAnswer(CONNECT_TIMEOUT)),
+        }
         let pool = PgPoolOptions::new()
             .max_connections(PG_CONNECTIONS)
             .acquire_timeout(CONNECT_TIMEOUT)
