@@ -12,7 +12,7 @@
 
 use std::io::Write;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -60,12 +60,37 @@ const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
 /// Runs the service until SIGINT/SIGTERM.
 pub fn serve(opts: ServeOptions) -> anyhow::Result<()> {
     init_tracing();
-    let runtime = tokio::runtime::Builder::new_multi_thread()
+    runtime()?.block_on(serve_with(opts, Arc::new(DriverRunner), shutdown_signal()))
+}
+
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("spmhd-tokio")
         .build()
-        .context("starting the tokio runtime")?;
-    runtime.block_on(serve_with(opts, Arc::new(DriverRunner), shutdown_signal()))
+        .context("starting the tokio runtime")
+}
+
+/// The job folders' parent (`DATA/jobs`, created if missing) and the open store.
+async fn open_data(data: &Path, url: &StoreUrl) -> anyhow::Result<(PathBuf, Store)> {
+    let jobs_dir = data.join("jobs");
+    tokio::fs::create_dir_all(&jobs_dir)
+        .await
+        .with_context(|| format!("creating {}", jobs_dir.display()))?;
+    Ok((jobs_dir, open_store(url).await?))
+}
+
+/// Workers' settings: `workers` jobs at once of `threads` each, within `limits`.
+fn worker_config(
+    jobs_dir: PathBuf,
+    workers: usize,
+    threads: usize,
+    limits: &ServiceLimits,
+) -> WorkerConfig {
+    let mut config = WorkerConfig::new(jobs_dir, workers, threads);
+    config.budget = limits.budget;
+    config.max_running_per_owner = limits.quota.jobs_running;
+    config
 }
 
 /// `RUST_LOG` sets the level (default `info`); logs go to stderr, keeping stdout for the
@@ -87,11 +112,7 @@ pub async fn serve_with(
     runner: Arc<dyn JobRunner>,
     stop: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let jobs_dir = opts.data.join("jobs");
-    tokio::fs::create_dir_all(&jobs_dir)
-        .await
-        .with_context(|| format!("creating {}", jobs_dir.display()))?;
-    let store = open_store(&opts.store).await?;
+    let (jobs_dir, store) = open_data(&opts.data, &opts.store).await?;
     if !opts.addr.ip().is_loopback() && !opts.insecure_open && !store.has_tokens().await? {
         anyhow::bail!(
             "refusing to serve {} without tokens: anyone who reaches it could run, read and \
@@ -119,9 +140,7 @@ pub async fn serve_with(
         );
     }
 
-    let mut config = WorkerConfig::new(jobs_dir, opts.workers, opts.threads);
-    config.budget = opts.limits.budget;
-    config.max_running_per_owner = opts.limits.quota.jobs_running;
+    let config = worker_config(jobs_dir, opts.workers, opts.threads, &opts.limits);
     let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
     let state = AppState::with_service(worker.clone(), opts.limits).with_stream_caps(opts.streams);
     if let Some(retention) = opts.limits.retention {
@@ -198,12 +217,7 @@ pub struct WorkerOptions {
 /// its running jobs stop and go back to the queue, for any worker to resume).
 pub fn work(opts: WorkerOptions) -> anyhow::Result<()> {
     init_tracing();
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .thread_name("spmhd-tokio")
-        .build()
-        .context("starting the tokio runtime")?;
-    runtime.block_on(work_with(opts, Arc::new(DriverRunner), shutdown_signal()))
+    runtime()?.block_on(work_with(opts, Arc::new(DriverRunner), shutdown_signal()))
 }
 
 /// Workers with any runner, until `stop` resolves.
@@ -212,15 +226,9 @@ pub async fn work_with(
     runner: Arc<dyn JobRunner>,
     stop: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let jobs_dir = opts.data.join("jobs");
-    tokio::fs::create_dir_all(&jobs_dir)
-        .await
-        .with_context(|| format!("creating {}", jobs_dir.display()))?;
-    let store = open_store(&opts.store).await?;
-    let mut config = WorkerConfig::new(jobs_dir, opts.jobs, opts.threads);
+    let (jobs_dir, store) = open_data(&opts.data, &opts.store).await?;
+    let mut config = worker_config(jobs_dir, opts.jobs, opts.threads, &opts.limits);
     config.lease = opts.lease;
-    config.budget = opts.limits.budget;
-    config.max_running_per_owner = opts.limits.quota.jobs_running;
     let worker = WorkerHandle::new(store.clone(), EventHub::default(), runner, config);
     worker.start()?;
     tracing::info!(store = %opts.store, jobs = opts.jobs, threads = opts.threads, "working");
