@@ -27,6 +27,13 @@
 
 use std::f64::consts::PI;
 
+use super::poly::{self, Poly};
+
+/// A Wendland shape (1 - q/2)^k poly(q) on [0, 2): one piece.
+fn wendland_piece(k: u32, rest: &[f64]) -> Vec<(f64, Poly)> {
+    vec![(2.0, poly::mul(&poly::pow_linear(1.0, -0.5, k), rest))]
+}
+
 /// A smoothing kernel, evaluated through its dimensionless shape f(q).
 pub trait Kernel: Copy + Send + Sync + Default + 'static {
     /// Support radius in units of h.
@@ -75,6 +82,12 @@ pub trait Kernel: Copy + Send + Sync + Default + 'static {
         let (f, df) = Self::f_df_d::<D>(q);
         -(D as f64 * f + q * df) * Self::norm(D) / h.powi(D as i32 + 1)
     }
+
+    /// The 2D/3D shape f(q) (that of [`Kernel::f_df`]) as polynomials in q between its
+    /// knots: `(upper knot, coefficients from q^0 up)` in increasing order, the last
+    /// ending at RADIUS. Gravity's softening integrates these exactly
+    /// (`gravity::softening`); built once per run, never in a pair loop.
+    fn shape_pieces() -> Vec<(f64, Poly)>;
 
     /// Expected neighbour count in 1D for a given hfact: the number of particles within
     /// the support 2 RADIUS hfact of a uniform lattice of unit spacing.
@@ -129,6 +142,11 @@ impl Kernel for M4 {
         }
     }
 
+    /// (1/4) [(2 - q)_+^3 - 4 (1 - q)_+^3].
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        poly::truncated_powers(&[(0.25, 2.0), (-1.0, 1.0)], 3)
+    }
+
     #[inline(always)]
     fn f_df(q: f64) -> (f64, f64) {
         if q < 1.0 {
@@ -159,6 +177,10 @@ impl Kernel for M5 {
             3 => 1.0 / (20.0 * PI),
             _ => bad_dim(dim),
         }
+    }
+
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        poly::truncated_powers(&[(1.0, 2.5), (-5.0, 1.5), (10.0, 0.5)], 4)
     }
 
     #[inline(always)]
@@ -203,6 +225,10 @@ impl Kernel for M6 {
         }
     }
 
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        poly::truncated_powers(&[(1.0, 3.0), (-6.0, 2.0), (15.0, 1.0)], 5)
+    }
+
     #[inline(always)]
     fn f_df(q: f64) -> (f64, f64) {
         if q >= 3.0 {
@@ -243,6 +269,11 @@ impl Kernel for WendlandC2 {
             3 => 21.0 / (16.0 * PI),
             _ => bad_dim(dim),
         }
+    }
+
+    /// (1 - q/2)^4 (1 + 2q).
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        wendland_piece(4, &[1.0, 2.0])
     }
 
     #[inline(always)]
@@ -290,6 +321,11 @@ impl Kernel for WendlandC4 {
             3 => 495.0 / (256.0 * PI),
             _ => bad_dim(dim),
         }
+    }
+
+    /// (1 - q/2)^6 (1 + 3q + 35/12 q^2).
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        wendland_piece(6, &[1.0, 3.0, 35.0 / 12.0])
     }
 
     #[inline(always)]
@@ -344,6 +380,11 @@ impl Kernel for WendlandC6 {
             3 => 1365.0 / (512.0 * PI),
             _ => bad_dim(dim),
         }
+    }
+
+    /// (1 - q/2)^8 (1 + 4q + 25/4 q^2 + 4 q^3).
+    fn shape_pieces() -> Vec<(f64, Poly)> {
+        wendland_piece(8, &[1.0, 4.0, 6.25, 4.0])
     }
 
     #[inline(always)]
@@ -431,7 +472,26 @@ mod tests {
         s * dq / 3.0
     }
 
+    /// The polynomial pieces are the shape f_df evaluates, piece by piece.
+    fn check_pieces<K: Kernel>() {
+        let pieces = K::shape_pieces();
+        assert_eq!(pieces.last().map(|p| p.0), Some(K::RADIUS), "{}", K::NAME);
+        for i in 0..1000 {
+            let q = i as f64 * K::RADIUS / 1000.0 + 1.1e-4;
+            let Some((_, p)) = pieces.iter().find(|(end, _)| q < *end) else {
+                continue;
+            };
+            let f = K::f_df(q).0;
+            assert!(
+                (poly::eval(p, q) - f).abs() < 1e-12 * (1.0 + f.abs()),
+                "{} f({q})",
+                K::NAME
+            );
+        }
+    }
+
     fn check_all<K: Kernel>() {
+        check_pieces::<K>();
         for dim in 1..=3 {
             // (a) normalisation.
             let total = integral::<K>(dim);

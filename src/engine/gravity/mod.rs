@@ -1,0 +1,129 @@
+//! Self-gravity (3D, open boundaries): a pass of its own after the hydro forces, run only
+//! by the jobs whose configuration has it (`sim::Params::gravity`, an `Option` tested
+//! once per evaluation as the external field is), so that hydro jobs have no gravity in
+//! their loops at all.
+//!
+//! A pass: the particles' positions padded to 3D -> the gravity tree (`tree`: partition,
+//! then moments) -> xi = zeta / Omega of the active particles (`walk::zeta`) -> their
+//! accelerations and potentials (`walk::accelerations`): multipoles to quadrupole order
+//! for the nodes the opening criterion accepts, the kernel-softened pair sum with the
+//! variable-softening correction of Price & Monaghan (2007) for the rest (`pair`,
+//! `softening`). The potential energy is (1/2) sum_a m_a phi_a, the self terms included,
+//! which is the energy whose gradient the accelerations are (to the tree's accuracy).
+//!
+//! **Depends on**: `kernel`, `poly`, rayon. **Never touches**: the hydro loops.
+
+pub mod pair;
+pub mod softening;
+pub mod tree;
+pub mod walk;
+
+use crate::engine::kernel::Kernel;
+use softening::Softening;
+use tree::Tree;
+use walk::{Out, Particles, Pull};
+
+/// A run's gravity constants (`gravity` in the specification).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// The gravitational constant in code units.
+    pub g: f64,
+    /// The opening angle of the tree walk.
+    pub theta: f64,
+    /// C_grav of the timestep condition dt <= C_grav sqrt(h / |a_grav|).
+    pub timestep_factor: f64,
+}
+
+/// What a gravity pass keeps from step to step: its tables and scratch, and its results
+/// (per particle, in the engine's order).
+#[derive(Debug, Clone, Default)]
+pub struct SelfGravity {
+    soft: Softening,
+    tree: Tree,
+    /// Positions padded to 3D (scratch, loaded by the engine before each pass).
+    pub x: Vec<[f64; 3]>,
+    xi: Vec<f64>,
+    xi_rows: Vec<f64>,
+    pull: Vec<Pull>,
+    pull_rows: Vec<Pull>,
+    /// The gravitational acceleration of each particle (G included), from its last
+    /// update.
+    pub acc: Vec<[f64; 3]>,
+    /// Each particle's potential phi_a = G sum_b m_b phi_ab (self term included).
+    pub phi: Vec<f64>,
+}
+
+impl SelfGravity {
+    /// For `n` particles and kernel K.
+    pub fn new<K: Kernel>(n: usize) -> Self {
+        SelfGravity {
+            soft: Softening::of::<K>(),
+            xi: vec![0.0; n],
+            pull: vec![([0.0; 3], 0.0); n],
+            acc: vec![[0.0; 3]; n],
+            phi: vec![0.0; n],
+            ..Default::default()
+        }
+    }
+
+    /// Accelerations and potentials of the active particles at positions `self.x`, with
+    /// masses m, softening lengths h and the density pass's rho and Omega.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve(
+        &mut self,
+        params: &Params,
+        m: &[f64],
+        h: &[f64],
+        rho: &[f64],
+        omega: &[f64],
+        active: &[bool],
+    ) {
+        self.tree.build(&self.x);
+        self.tree.moments(&self.x, m, h);
+        let p = Particles { x: &self.x, m, h };
+        walk::zeta(
+            &self.tree,
+            &self.soft,
+            &p,
+            (rho, omega),
+            active,
+            Out {
+                rows: &mut self.xi_rows,
+                dest: &mut self.xi,
+            },
+        );
+        walk::accelerations(
+            &self.tree,
+            &self.soft,
+            &p,
+            &self.xi,
+            params.theta,
+            active,
+            Out {
+                rows: &mut self.pull_rows,
+                dest: &mut self.pull,
+            },
+        );
+        let g = params.g;
+        for (i, (a, phi)) in self.pull.iter().enumerate() {
+            if active[i] {
+                self.acc[i] = a.map(|c| g * c);
+                self.phi[i] = g * phi;
+            }
+        }
+    }
+
+    /// (1/2) sum_a m_a phi_a, summed in index order.
+    pub fn energy(&self, m: &[f64]) -> f64 {
+        0.5 * m.iter().zip(&self.phi).map(|(m, p)| m * p).sum::<f64>()
+    }
+
+    /// The results reordered with the particles (`order::Permutation`).
+    pub fn permute(&mut self, p: &crate::engine::order::Permutation) {
+        p.apply(&mut self.acc);
+        p.apply(&mut self.phi);
+    }
+}
+
+#[cfg(test)]
+mod tests;

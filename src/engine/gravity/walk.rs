@@ -1,0 +1,234 @@
+//! The walks of the gravity tree, one per target leaf (in parallel over leaves, each
+//! writing only its own particles, summing in the walk's fixed order: the same bits on
+//! any thread count).
+//!
+//! - [`zeta`]: xi_a = zeta_a / Omega_a with zeta_a = (dh/drho)_a sum_b m_b
+//!   dphi/dh(r_ab, h_a) over b within R h_a, a itself included (Price & Monaghan 2007,
+//!   eq. 26), dh/drho = -h / (3 rho).
+//! - [`accelerations`]: the node interaction list of a leaf (Barnes & Hut 1986), then
+//!   each of its particles' sum. A node is taken whole, as its multipole, when it
+//!   satisfies the opening criterion d > b_max / theta, with d the distance from its
+//!   centre of mass to the target leaf's box and b_max the farthest of its particles
+//!   from that centre (Salmon & Warren 1994: a bound that no particle distribution
+//!   defeats, unlike the node's side), and when it is beyond the softening of every
+//!   pair, the gap between the two boxes at least R max(h_max); otherwise it is opened,
+//!   and a leaf that is opened is summed pair by pair (`pair::particle`), softened
+//!   within the supports and Newtonian beyond. Open boundaries: no images.
+
+use rayon::prelude::*;
+
+use super::pair::{self, Source};
+use super::softening::Softening;
+use super::tree::{Node, Tree};
+
+/// Squared distance from point p to a node's box.
+#[inline]
+fn point_gap2(p: &[f64; 3], n: &Node) -> f64 {
+    (0..3)
+        .map(|k| {
+            let d = (n.lo[k] - p[k]).max(p[k] - n.hi[k]).max(0.0);
+            d * d
+        })
+        .sum()
+}
+
+/// Squared gap between two boxes.
+#[inline]
+fn box_gap2(a: &Node, b: &Node) -> f64 {
+    (0..3)
+        .map(|k| {
+            let d = (a.lo[k] - b.hi[k]).max(b.lo[k] - a.hi[k]).max(0.0);
+            d * d
+        })
+        .sum()
+}
+
+/// Where a walk's results go: `rows` (tree order, scratch kept from pass to pass), then
+/// `dest` (particle order; only the active particles' entries are written).
+pub struct Out<'a, T> {
+    pub rows: &'a mut Vec<T>,
+    pub dest: &'a mut [T],
+}
+
+/// Runs `per_leaf` on every leaf with an active particle, handing it the leaf and its
+/// rows (tree order), then copies the rows back to particle order.
+fn over_leaves<T: Copy + Send + Sync + Default>(
+    tree: &Tree,
+    active: &[bool],
+    target: Out<T>,
+    per_leaf: impl Fn(&Node, &mut [T]) + Sync,
+) {
+    let (out, dest) = (target.rows, target.dest);
+    out.clear();
+    out.resize(tree.order.len(), T::default());
+    let mut chunks = Vec::with_capacity(tree.leaves.len());
+    let mut rest = out.as_mut_slice();
+    for &l in &tree.leaves {
+        let node = &tree.nodes[l as usize];
+        let (mine, tail) = rest.split_at_mut((node.end - node.start) as usize);
+        rest = tail;
+        chunks.push((node, mine));
+    }
+    chunks.into_par_iter().for_each(|(node, rows)| {
+        let ids = &tree.order[node.start as usize..node.end as usize];
+        if ids.iter().any(|&i| active[i as usize]) {
+            per_leaf(node, rows);
+        }
+    });
+    let (out, rank) = (&*out, &tree.rank);
+    dest.par_iter_mut().enumerate().for_each(|(i, d)| {
+        if active[i] {
+            *d = out[rank[i] as usize];
+        }
+    });
+}
+
+/// The particles' inputs to the gravity pass.
+pub struct Particles<'a> {
+    pub x: &'a [[f64; 3]],
+    pub m: &'a [f64],
+    pub h: &'a [f64],
+}
+
+/// xi = zeta / Omega of every active particle, from the density pass's rho and Omega.
+pub fn zeta(
+    tree: &Tree,
+    soft: &Softening,
+    p: &Particles,
+    (rho, omega): (&[f64], &[f64]),
+    active: &[bool],
+    xi: Out<f64>,
+) {
+    let radius = soft.radius();
+    over_leaves(tree, active, xi, |leaf, rows| {
+        let reach = radius * leaf.hmax;
+        let mut stack = vec![0u32];
+        while let Some(id) = stack.pop() {
+            let node = &tree.nodes[id as usize];
+            if box_gap2(node, leaf) >= reach * reach {
+                continue;
+            }
+            if !node.is_leaf() {
+                stack.extend([node.right, node.left]);
+                continue;
+            }
+            let sources = &tree.order[node.start as usize..node.end as usize];
+            for (row, &a) in rows.iter_mut().zip(&tree.order[leaf.start as usize..]) {
+                let a = a as usize;
+                let (xa, ha) = (&p.x[a], p.h[a]);
+                let support2 = (radius * ha) * (radius * ha);
+                for &b in sources {
+                    let b = b as usize;
+                    let r2: f64 = (0..3).map(|k| (xa[k] - p.x[b][k]).powi(2)).sum();
+                    if r2 < support2 {
+                        *row += p.m[b] * soft.dphi_dh(r2.sqrt(), ha);
+                    }
+                }
+            }
+        }
+        for (row, &a) in rows.iter_mut().zip(&tree.order[leaf.start as usize..]) {
+            let a = a as usize;
+            *row *= -p.h[a] / (3.0 * rho[a] * omega[a]);
+        }
+    });
+}
+
+/// Acceleration and potential per G of one particle.
+pub type Pull = ([f64; 3], f64);
+
+/// Acceleration and potential (per G) of every active particle, with opening angle
+/// `theta`.
+pub fn accelerations(
+    tree: &Tree,
+    soft: &Softening,
+    p: &Particles,
+    xi: &[f64],
+    theta: f64,
+    active: &[bool],
+    pulls: Out<Pull>,
+) {
+    let (radius, theta2) = (soft.radius(), theta * theta);
+    over_leaves(tree, active, pulls, |leaf, rows| {
+        let (mut near, mut far) = (Vec::new(), Vec::new());
+        let mut stack = vec![0u32];
+        while let Some(id) = stack.pop() {
+            let node = &tree.nodes[id as usize];
+            let soft_reach = radius * node.hmax.max(leaf.hmax);
+            let taken = box_gap2(node, leaf) > soft_reach * soft_reach
+                && point_gap2(&node.com, leaf) * theta2 > node.bmax * node.bmax;
+            if taken {
+                far.push(id);
+            } else if node.is_leaf() {
+                near.push(id);
+            } else {
+                stack.extend([node.right, node.left]);
+            }
+        }
+        for (row, &a) in rows.iter_mut().zip(&tree.order[leaf.start as usize..]) {
+            let a = a as usize;
+            if !active[a] {
+                continue;
+            }
+            let src_a = Source {
+                m: p.m[a],
+                h: p.h[a],
+                xi: xi[a],
+            };
+            let (mut acc, mut phi) = ([0.0; 3], 0.0);
+            for &id in &near {
+                let node = &tree.nodes[id as usize];
+                for &b in &tree.order[node.start as usize..node.end as usize] {
+                    let b = b as usize;
+                    let r = std::array::from_fn(|k| p.x[a][k] - p.x[b][k]);
+                    let src_b = Source {
+                        m: p.m[b],
+                        h: p.h[b],
+                        xi: xi[b],
+                    };
+                    let (da, dphi) = pair::particle(&r, &src_a, &src_b, soft);
+                    for k in 0..3 {
+                        acc[k] += da[k];
+                    }
+                    phi += dphi;
+                }
+            }
+            for &id in &far {
+                let node = &tree.nodes[id as usize];
+                let r = std::array::from_fn(|k| p.x[a][k] - node.com[k]);
+                let (da, dphi) = pair::multipole(&r, node);
+                for k in 0..3 {
+                    acc[k] += da[k];
+                }
+                phi += dphi;
+            }
+            *row = (acc, phi);
+        }
+    });
+}
+
+/// The same sums by direct summation over every pair, in index order (the reference of
+/// the tree's accuracy, and of the pass's momentum conservation).
+pub fn direct(soft: &Softening, p: &Particles, xi: &[f64], dest: &mut [Pull]) {
+    dest.par_iter_mut().enumerate().for_each(|(a, out)| {
+        let src_a = Source {
+            m: p.m[a],
+            h: p.h[a],
+            xi: xi[a],
+        };
+        let (mut acc, mut phi) = ([0.0; 3], 0.0);
+        for b in 0..p.x.len() {
+            let r = std::array::from_fn(|k| p.x[a][k] - p.x[b][k]);
+            let src_b = Source {
+                m: p.m[b],
+                h: p.h[b],
+                xi: xi[b],
+            };
+            let (da, dphi) = pair::particle(&r, &src_a, &src_b, soft);
+            for k in 0..3 {
+                acc[k] += da[k];
+            }
+            phi += dphi;
+        }
+        *out = (acc, phi);
+    });
+}
