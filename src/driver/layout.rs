@@ -5,7 +5,8 @@
 //! contract's datasets, a snapshot carries what a bitwise restart needs
 //! (`Accelerations`, `InternalEnergyRates`, `VelocityDivergences`, `GradHTerms`, and for
 //! MHD `MagneticFluxDensityRates`, `DivergenceCleaningRates`, `MagneticDivergences`,
-//! `ResistivityParameters`, and with block timesteps `TimeSteps`).
+//! `ResistivityParameters`, with block timesteps `TimeSteps`, and with self-gravity
+//! `GravitationalAccelerations` and `Potentials`).
 //! `DivergenceCleaningScalars` holds the evolved variable psi / c_h. `InternalEnergyRates`
 //! is the du/dt the engine kicks u with: all of it with block timesteps, and with global
 //! ones its non-adiabatic part (heating and conductivity), the adiabatic part being taken
@@ -57,6 +58,12 @@ pub fn to_columns(s: &ParticleState) -> Vec<Column> {
     }
     if !s.dt.is_empty() {
         cols.push(("TimeSteps", scalars(&s.dt)));
+    }
+    if !s.a_grav.is_empty() {
+        cols.extend([
+            ("GravitationalAccelerations", vectors(&s.a_grav)),
+            ("Potentials", scalars(&s.potential)),
+        ]);
     }
     if s.fixed.iter().any(|&f| f) {
         cols.push((
@@ -110,8 +117,17 @@ pub fn from_columns(cols: &[Column], n: usize) -> Result<ParticleState, String> 
         Some(_) => f64s("TimeSteps", 1)?,
         None => Vec::new(),
     };
+    // Self-gravity only: present together or not at all.
+    let gravity = find("GravitationalAccelerations").is_some();
+    let (a_grav, potential) = if gravity {
+        (vecs("GravitationalAccelerations")?, f64s("Potentials", 1)?)
+    } else {
+        (Vec::new(), Vec::new())
+    };
     Ok(ParticleState {
         dt,
+        a_grav,
+        potential,
         b: optional3(vecs("MagneticFluxDensities"))?,
         psi: optional(f64s("DivergenceCleaningScalars", 1))?,
         db_dt: optional3(vecs("MagneticFluxDensityRates"))?,
@@ -167,9 +183,11 @@ mod tests {
             dpsi_dt: one(1),
             div_b: one(1),
             alpha_b: one(1),
+            a_grav: vec![[0.0; 3]],
+            potential: one(1),
         };
         let columns = to_columns(&s);
-        assert_eq!(columns.len(), 21);
+        assert_eq!(columns.len(), 23);
         for c in &columns {
             assert!(
                 DATASET_UNITS.iter().any(|(name, ..)| *name == c.name),

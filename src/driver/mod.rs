@@ -500,7 +500,7 @@ fn emit_diagnostics(
         e_kin: t.e_kin,
         e_int: t.e_int,
         e_mag: t.e_mag,
-        e_pot: config.external.map(|_| t.e_pot),
+        e_pot: (config.external.is_some() || config.gravity.is_some()).then_some(t.e_pot),
         e_tot: t.energy(),
         momentum: t.momentum,
         angular_momentum: t.angular_momentum,

@@ -95,6 +95,11 @@ pub fn params(config: &RunConfig) -> Params {
             uniform: e.uniform.unwrap_or([0.0; 3]),
             point_mass: e.point_mass,
         }),
+        gravity: config.gravity.map(|g| gravity::Params {
+            g: g.g,
+            theta: g.theta,
+            timestep_factor: g.timestep_factor,
+        }),
     }
 }
 

@@ -62,6 +62,10 @@ pub struct ParticleState {
     pub alpha_b: Vec<f64>,
     /// Block timesteps only: each particle's next step length (`engine::block`).
     pub dt: Vec<f64>,
+    /// Self-gravity only (empty otherwise): the gravitational part of `a` and the
+    /// potential phi_a = G sum_b m_b phi_ab, from each particle's last update.
+    pub a_grav: Vec<[f64; 3]>,
+    pub potential: Vec<f64>,
 }
 
 impl ParticleState {
@@ -76,6 +80,7 @@ impl ParticleState {
             &mut self.b,
             &mut self.a,
             &mut self.db_dt,
+            &mut self.a_grav,
         ] {
             p.apply(f);
         }
@@ -94,6 +99,7 @@ impl ParticleState {
             &mut self.div_b,
             &mut self.alpha_b,
             &mut self.dt,
+            &mut self.potential,
         ] {
             p.apply(f);
         }
@@ -181,7 +187,8 @@ pub struct Totals {
     /// Magnetic energy sum_a m_a B_a^2 / (2 rho_a); zero for hydro.
     pub e_mag: f64,
     /// Potential energy in the external field, sum_a m_a Phi(x_a) over the particles
-    /// not held fixed; zero without one.
+    /// not held fixed, plus that of self-gravity, (1/2) sum_a m_a phi_a; zero without
+    /// either.
     pub e_pot: f64,
     pub momentum: [f64; 3],
     pub angular_momentum: [f64; 3],

@@ -166,6 +166,16 @@ pub const DATASET_UNITS: &[(&str, [i8; 4], &str)] = &[
     ),
     ("TimeSteps", [0, 0, 1, 0], "Individual time steps"),
     (
+        "GravitationalAccelerations",
+        [0, 1, -2, 0],
+        "The self-gravity part of the accelerations",
+    ),
+    (
+        "Potentials",
+        [0, 2, -2, 0],
+        "Gravitational potentials (specific, self term included)",
+    ),
+    (
         "IsBoundary",
         [0, 0, 0, 0],
         "1 for the particles held fixed as walls",

@@ -49,6 +49,11 @@ pub trait Scene: Sync {
     fn external(&self) -> Option<crate::spec::External> {
         None
     }
+    /// Whether the scene's problem is self-gravitating: `gravity` on by default (and
+    /// accepted at all).
+    fn gravity(&self) -> bool {
+        false
+    }
     /// What its errors are measured against.
     fn reference(&self) -> &'static str;
     /// The number of particles (walls included) that `setup` will make, without making them.
@@ -65,6 +70,7 @@ pub trait Scene: Sync {
 pub mod alfven_wave;
 pub mod brio_wu;
 pub mod custom;
+pub mod evrard;
 pub mod field_loop;
 pub mod gresho;
 pub mod kelvin_helmholtz;
@@ -72,11 +78,13 @@ pub mod keplerian_ring;
 mod magnetic;
 pub mod noh;
 pub mod orszag_tang;
+pub mod polytrope;
 pub mod random_box;
 pub mod rayleigh_taylor;
 pub mod sedov;
 pub mod sod;
 pub mod sound_wave;
+mod sphere;
 mod stretch;
 pub mod tube;
 
@@ -94,6 +102,8 @@ static SCENES: &[&dyn Scene] = &[
     &orszag_tang::OrszagTang,
     &keplerian_ring::KeplerianRing,
     &rayleigh_taylor::RayleighTaylor,
+    &polytrope::Polytrope,
+    &evrard::Evrard,
 ];
 
 /// The kernel of every scene that does not choose another: M4 at its default hfact.

@@ -14,7 +14,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenes;
 
+mod gravity;
 mod start;
+pub use gravity::{Gravity, GravitySpec};
 pub use start::{
     BoundariesSpec, External, FoundIc, IcSource, InitialConditionsSpec, PointMass, CUSTOM,
 };
@@ -114,6 +116,9 @@ pub struct RunSpec {
     /// External forces: scene `custom` only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub external: Option<External>,
+    /// Self-gravity (`gravity`): the gravitating scenes and `custom`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<GravitySpec>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -242,6 +247,8 @@ pub struct RunConfig {
     pub boundaries: Option<BoundariesSpec>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub external: Option<External>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<Gravity>,
 }
 
 /// Limits a deployment sets on what a run may ask for.
@@ -510,6 +517,21 @@ impl RunSpec {
                 Some(own) => Some(own),
                 None => start::resolve_external(self.external.as_ref(), dim, start.periodic(dim))?,
             },
+            gravity: gravity::resolve(
+                self.gravity.as_ref(),
+                &gravity::Context {
+                    scene: &self.scene,
+                    scene_gravitates: scene.gravity(),
+                    custom: self.scene == CUSTOM,
+                    dim,
+                    // The gravitating scenes are open by construction.
+                    periodic: if self.scene == CUSTOM {
+                        start.periodic(dim)
+                    } else {
+                        [false; 3]
+                    },
+                },
+            )?,
             initial_conditions: start.source,
             boundaries: start.boundaries.map(BoundariesSpec::from_axes),
         };

@@ -42,6 +42,8 @@ pub struct SelfGravity {
     tree: Tree,
     /// Positions padded to 3D (scratch, loaded by the engine before each pass).
     pub x: Vec<[f64; 3]>,
+    rho: Vec<f64>,
+    omega: Vec<f64>,
     xi: Vec<f64>,
     xi_rows: Vec<f64>,
     pull: Vec<Pull>,
@@ -66,26 +68,43 @@ impl SelfGravity {
         }
     }
 
+    /// The density pass's rho and Omega of every particle, for the next [`SelfGravity::solve`].
+    pub fn load_density(&mut self, d: impl Iterator<Item = (f64, f64)>) {
+        self.rho.clear();
+        self.omega.clear();
+        for (rho, omega) in d {
+            self.rho.push(rho);
+            self.omega.push(omega);
+        }
+    }
+
     /// Accelerations and potentials of the active particles at positions `self.x`, with
-    /// masses m, softening lengths h and the density pass's rho and Omega.
-    #[allow(clippy::too_many_arguments)]
-    pub fn solve(
-        &mut self,
-        params: &Params,
-        m: &[f64],
-        h: &[f64],
-        rho: &[f64],
-        omega: &[f64],
-        active: &[bool],
-    ) {
+    /// masses m, softening lengths h and the rho and Omega of `load_density`.
+    pub fn solve(&mut self, params: &Params, m: &[f64], h: &[f64], active: &[bool]) {
+        self.build_tree();
+        self.moments(m, h);
+        self.walks(params, m, h, active);
+    }
+
+    /// The first phase of [`SelfGravity::solve`], public (as the next two) so that the
+    /// benchmark can time each: the tree's partition of `self.x`.
+    pub fn build_tree(&mut self) {
         self.tree.build(&self.x);
+    }
+
+    /// The tree's moments.
+    pub fn moments(&mut self, m: &[f64], h: &[f64]) {
         self.tree.moments(&self.x, m, h);
+    }
+
+    /// zeta, then the accelerations and potentials, on the tree as built.
+    pub fn walks(&mut self, params: &Params, m: &[f64], h: &[f64], active: &[bool]) {
         let p = Particles { x: &self.x, m, h };
         walk::zeta(
             &self.tree,
             &self.soft,
             &p,
-            (rho, omega),
+            (&self.rho, &self.omega),
             active,
             Out {
                 rows: &mut self.xi_rows,
@@ -111,6 +130,18 @@ impl SelfGravity {
                 self.phi[i] = g * phi;
             }
         }
+    }
+
+    /// The accelerations and potentials of the last [`SelfGravity::solve`] recomputed
+    /// by direct summation over every pair (G included), with the same xi: the
+    /// reference of the tree's accuracy.
+    pub fn direct(&self, params: &Params, m: &[f64], h: &[f64]) -> Vec<Pull> {
+        let mut out = vec![([0.0; 3], 0.0); m.len()];
+        let p = Particles { x: &self.x, m, h };
+        walk::direct(&self.soft, &p, &self.xi, &mut out);
+        out.iter()
+            .map(|(a, phi)| (a.map(|c| params.g * c), params.g * phi))
+            .collect()
     }
 
     /// (1/2) sum_a m_a phi_a, summed in index order.

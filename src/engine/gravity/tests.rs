@@ -39,7 +39,8 @@ fn run(x: &[[f64; 3]], m: &[f64], h: &[f64], theta: f64) -> SelfGravity {
         theta,
         timestep_factor: 0.25,
     };
-    g.solve(&params, m, h, &rho, &omega, &vec![true; n]);
+    g.load_density(rho.iter().copied().zip(omega));
+    g.solve(&params, m, h, &vec![true; n]);
     g
 }
 

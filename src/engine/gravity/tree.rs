@@ -1,8 +1,7 @@
 //! The gravity tree: a k-d tree over the particles' 3D positions (median splits along
 //! the longest side of each node's box, leaves of at most `LEAF_SIZE`), and each node's
-//! multipole moments (mass, centre of mass, traceless quadrupole) with the bounds the
-//! opening criterion needs (b_max, the largest distance from the centre of mass to any
-//! of its particles; h_max).
+//! multipole moments (mass, centre of mass, traceless quadrupole) and the largest h
+//! within (for the softening guard of the walk).
 //!
 //! Its own rather than `neighbours::Tree`: that one is generic in the dimension, refits
 //! between sorts and keeps no moments; this one is rebuilt every gravity pass (the
@@ -28,8 +27,6 @@ pub struct Node {
     pub com: [f64; 3],
     /// Traceless quadrupole about `com`: xx, xy, xz, yy, yz, zz.
     pub quad: [f64; 6],
-    /// The largest distance from `com` to one of its particles (an upper bound).
-    pub bmax: f64,
     pub hmax: f64,
 }
 
@@ -137,17 +134,14 @@ fn leaf_moments(node: &Node, order: &[u32], x: &[[f64; 3]], m: &[f64], h: &[f64]
     }
     let com = c.map(|ck| ck / mass);
     let mut quad = [0.0; 6];
-    let mut bmax2: f64 = 0.0;
     for &i in ids {
         let i = i as usize;
         let y: [f64; 3] = std::array::from_fn(|k| x[i][k] - com[k]);
         add_quadrupole(&mut quad, m[i], &y);
-        bmax2 = bmax2.max(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
     }
     out.mass = mass;
     out.com = com;
     out.quad = quad;
-    out.bmax = bmax2.sqrt();
     out
 }
 
@@ -169,24 +163,14 @@ fn combine(node: &Node, l: &Node, r: &Node) -> Node {
     out.com = std::array::from_fn(|k| (l.mass * l.com[k] + r.mass * r.com[k]) / out.mass);
     out.hmax = l.hmax.max(r.hmax);
     let mut quad = [0.0; 6];
-    let mut bmax: f64 = 0.0;
     for c in [l, r] {
         let d: [f64; 3] = std::array::from_fn(|k| c.com[k] - out.com[k]);
         for k in 0..6 {
             quad[k] += c.quad[k];
         }
         add_quadrupole(&mut quad, c.mass, &d);
-        bmax = bmax.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + c.bmax);
     }
-    // The box's farthest corner bounds it too.
-    let corner2: f64 = (0..3)
-        .map(|k| {
-            let e = (out.com[k] - node.lo[k]).max(node.hi[k] - out.com[k]);
-            e * e
-        })
-        .sum();
     out.quad = quad;
-    out.bmax = bmax.min(corner2.sqrt());
     out
 }
 
@@ -225,8 +209,9 @@ mod tests {
                 let i = i as usize;
                 let y: [f64; 3] = std::array::from_fn(|k| x[i][k] - node.com[k]);
                 add_quadrupole(&mut q, m[i], &y);
-                let dist = (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt();
-                assert!(dist <= node.bmax * (1.0 + 1e-12));
+                for k in 0..3 {
+                    assert!(x[i][k] >= node.lo[k] && x[i][k] <= node.hi[k]);
+                }
             }
             for k in 0..6 {
                 assert!(

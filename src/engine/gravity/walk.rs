@@ -7,10 +7,11 @@
 //!   eq. 26), dh/drho = -h / (3 rho).
 //! - [`accelerations`]: the node interaction list of a leaf (Barnes & Hut 1986), then
 //!   each of its particles' sum. A node is taken whole, as its multipole, when it
-//!   satisfies the opening criterion d > b_max / theta, with d the distance from its
-//!   centre of mass to the target leaf's box and b_max the farthest of its particles
-//!   from that centre (Salmon & Warren 1994: a bound that no particle distribution
-//!   defeats, unlike the node's side), and when it is beyond the softening of every
+//!   satisfies the opening criterion d > s / theta + delta, with d the distance from its
+//!   centre of mass to the target leaf's box, s the longest side of the node's box and
+//!   delta the offset of its centre of mass from the box's centre (the guard of Barnes
+//!   1994 against a centre of mass near a corner, which the bare s / d < theta lets
+//!   come arbitrarily close to a target), and when it is beyond the softening of every
 //!   pair, the gap between the two boxes at least R max(h_max); otherwise it is opened,
 //!   and a leaf that is opened is summed pair by pair (`pair::particle`), softened
 //!   within the supports and Newtonian beyond. Open boundaries: no images.
@@ -30,6 +31,20 @@ fn point_gap2(p: &[f64; 3], n: &Node) -> f64 {
             d * d
         })
         .sum()
+}
+
+/// The distance within which a node is opened: s / theta + delta, with s the longest
+/// side of its box and delta the offset of its centre of mass from the box's centre.
+#[inline]
+fn opening_radius(n: &Node, inv_theta: f64) -> f64 {
+    let mut side: f64 = 0.0;
+    let mut offset2 = 0.0;
+    for k in 0..3 {
+        side = side.max(n.hi[k] - n.lo[k]);
+        let d = n.com[k] - 0.5 * (n.lo[k] + n.hi[k]);
+        offset2 += d * d;
+    }
+    side * inv_theta + offset2.sqrt()
 }
 
 /// Squared gap between two boxes.
@@ -147,15 +162,16 @@ pub fn accelerations(
     active: &[bool],
     pulls: Out<Pull>,
 ) {
-    let (radius, theta2) = (soft.radius(), theta * theta);
+    let (radius, inv_theta) = (soft.radius(), 1.0 / theta);
     over_leaves(tree, active, pulls, |leaf, rows| {
         let (mut near, mut far) = (Vec::new(), Vec::new());
         let mut stack = vec![0u32];
         while let Some(id) = stack.pop() {
             let node = &tree.nodes[id as usize];
             let soft_reach = radius * node.hmax.max(leaf.hmax);
+            let reach = opening_radius(node, inv_theta);
             let taken = box_gap2(node, leaf) > soft_reach * soft_reach
-                && point_gap2(&node.com, leaf) * theta2 > node.bmax * node.bmax;
+                && point_gap2(&node.com, leaf) > reach * reach;
             if taken {
                 far.push(id);
             } else if node.is_leaf() {

@@ -82,7 +82,7 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
     }
 
     /// Particle i's own limit, min(C_cour h / v_sig, C_force sqrt(h / |a|)) (Ph18 eqs.
-    /// 71-73), from its last force pass. With MHD, v_sig is at least the cleaning speed:
+    /// 71-73; and gravity's, `gravity_dt`), from its last force pass. With MHD, v_sig is at least the cleaning speed:
     /// the psi waves are explicit too, and over-cleaning (c_h above the fast speed)
     /// shortens the step.
     pub(super) fn particle_dt(&self, i: usize) -> f64 {
@@ -108,6 +108,22 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         } else {
             f64::INFINITY
         };
-        dt_c.min(dt_f)
+        dt_c.min(dt_f).min(self.gravity_dt(i))
+    }
+
+    /// With self-gravity, its own condition C_grav sqrt(h / |a_grav|): in an equilibrium
+    /// the total acceleration nearly vanishes while gravity's does not.
+    fn gravity_dt(&self, i: usize) -> f64 {
+        match (&self.grav, &self.params.gravity) {
+            (Some(g), Some(p)) => {
+                let a = vec::norm2(&g.acc[i]).sqrt();
+                if a > 0.0 {
+                    p.timestep_factor * (self.h[i] / a).sqrt()
+                } else {
+                    f64::INFINITY
+                }
+            }
+            _ => f64::INFINITY,
+        }
     }
 }

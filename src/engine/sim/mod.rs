@@ -54,6 +54,7 @@ use super::eos::Eos;
 use super::external::Field;
 use super::forces::mhd::{self, MhdParams};
 use super::forces::{self, hydro::Dissipation, hydro::ForceIn, ForceOut, MhdPass};
+use super::gravity::{self, SelfGravity};
 use super::kernel::Kernel;
 use super::magnetic::MagneticState;
 use super::neighbours::{Lists, Reuse, Search, Tree, GROWTH};
@@ -87,6 +88,8 @@ pub struct Params {
     pub sort_every: u64,
     /// The external field, if the run has one (`external`).
     pub external: Option<Field>,
+    /// Self-gravity, if the run has it (`gravity`; 3D only).
+    pub gravity: Option<gravity::Params>,
 }
 
 /// A running simulation, whatever its dimension and physics.
@@ -167,6 +170,8 @@ pub struct Engine<const D: usize, K: Kernel, const MHD: bool> {
     active: Vec<bool>,
     /// Block timesteps only: the bins, and each particle's own limit (scratch).
     blocks: Option<Blocks>,
+    /// Self-gravity's tables, scratch and results; `None` in runs without it.
+    grav: Option<SelfGravity>,
     dt_own: Vec<f64>,
     clock: Clock,
     _kernel: PhantomData<K>,
@@ -270,12 +275,17 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
         } else {
             self.force_pass::<false>();
         }
+        // Only the active particles' accelerations change: an inactive one (block
+        // steps) keeps the whole of its last one, gravity and external field included,
+        // for its prediction.
+        let active = &self.active;
         if MHD {
             let out = &self.mag.output;
             self.acc
                 .par_iter_mut()
                 .zip(&self.fout)
                 .enumerate()
+                .filter(|(i, _)| active[*i])
                 .for_each(|(i, (a, f))| *a = std::array::from_fn(|k| f.a[k] + out[i].a[k]));
             let (p, r) = (self.params.mhd, self.params.resistivity);
             self.mag
@@ -284,10 +294,15 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             self.acc
                 .par_iter_mut()
                 .zip(&self.fout)
-                .for_each(|(a, f)| *a = f.a);
+                .enumerate()
+                .filter(|(i, _)| active[*i])
+                .for_each(|(_, (a, f))| *a = f.a);
         }
         if let Some(field) = self.params.external {
             self.add_external(&field);
+        }
+        if let Some(params) = self.params.gravity {
+            self.add_gravity(&params);
         }
         if !block {
             self.keep_non_adiabatic_rate();
@@ -308,6 +323,30 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                     a[k] += g[k];
                 }
             });
+    }
+
+    /// Self-gravity's pass (`gravity`) over the active particles, its acceleration added
+    /// to those not held fixed.
+    fn add_gravity(&mut self, params: &gravity::Params) {
+        let Some(mut g) = self.grav.take() else {
+            return;
+        };
+        g.x.clear();
+        g.x.extend(self.x.iter().map(pad));
+        g.load_density(self.dens.iter().map(|d| (d.rho, d.omega)));
+        g.solve(params, &self.m, &self.h, &self.active);
+        let (fixed, active) = (&self.fixed, &self.active);
+        self.acc
+            .par_iter_mut()
+            .zip(&g.acc)
+            .enumerate()
+            .filter(|(i, _)| active[*i] && !fixed[*i])
+            .for_each(|(_, (a, ga))| {
+                for k in 0..D {
+                    a[k] += ga[k];
+                }
+            });
+        self.grav = Some(g);
     }
 
     /// The force pass over the active particles, with conductivity compiled in (`COND`)
@@ -395,8 +434,8 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             &mut self.dt_own,
         ];
         let mut vectors = [&mut self.x, &mut self.v, &mut self.acc, &mut self.v_half];
-        let (mag, blocks) = (&mut self.mag, &mut self.blocks);
-        let mut tasks: [&mut (dyn FnMut() + Send); 10] = [
+        let (mag, blocks, grav) = (&mut self.mag, &mut self.blocks, &mut self.grav);
+        let mut tasks: [&mut (dyn FnMut() + Send); 11] = [
             &mut || p.apply(&mut self.id),
             &mut || p.apply(&mut self.fixed),
             &mut || p.apply(&mut self.active),
@@ -409,6 +448,11 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             &mut || {
                 if let Some(b) = blocks.as_mut() {
                     b.permute(p);
+                }
+            },
+            &mut || {
+                if let Some(g) = grav.as_mut() {
+                    g.permute(p);
                 }
             },
         ];
@@ -654,6 +698,8 @@ impl<const D: usize, K: Kernel, const MHD: bool> Simulation for Engine<D, K, MHD
             div_b: mag.div_b.clone(),
             alpha_b: mag.alpha_b.clone(),
             dt: self.blocks.as_ref().map_or(Vec::new(), |b| b.dt.clone()),
+            a_grav: self.grav.as_ref().map_or(Vec::new(), |g| g.acc.clone()),
+            potential: self.grav.as_ref().map_or(Vec::new(), |g| g.phi.clone()),
         }
     }
 
@@ -681,6 +727,9 @@ impl<const D: usize, K: Kernel, const MHD: bool> Simulation for Engine<D, K, MHD
                 t.momentum[k] += m * v[k];
                 t.angular_momentum[k] += m * l[k];
             }
+        }
+        if let Some(g) = &self.grav {
+            t.e_pot += g.energy(&self.m);
         }
         t
     }

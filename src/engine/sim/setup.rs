@@ -8,6 +8,7 @@ use crate::engine::block::Blocks;
 use crate::engine::density::DensityState;
 use crate::engine::eos::Eos;
 use crate::engine::forces::{hydro::ForceIn, ForceOut};
+use crate::engine::gravity::SelfGravity;
 use crate::engine::kernel::Kernel;
 use crate::engine::magnetic::MagneticState;
 use crate::engine::neighbours::{Lists, Reuse, Tree};
@@ -102,6 +103,19 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
                 e.dens[i].omega = p.omega[i];
             }
         }
+        if let Some(g) = e.grav.as_mut() {
+            if p.a_grav.len() != n || p.potential.len() != n {
+                return Err(EngineError {
+                    step: clock.step,
+                    particle: None,
+                    message: "restart state is incomplete (gravitational accelerations or \
+                              potentials missing)"
+                        .into(),
+                });
+            }
+            g.acc.copy_from_slice(&p.a_grav);
+            g.phi.copy_from_slice(&p.potential);
+        }
         if params.block {
             // Inactive particles are predicted from these until next updated (block
             // runs are hydro only, so the acceleration is all the force pass's).
@@ -129,6 +143,17 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             })?
         } else {
             MagneticState::default()
+        };
+        let grav = match params.gravity {
+            None => None,
+            Some(_) if D != 3 => {
+                return Err(EngineError {
+                    step: clock.step,
+                    particle: None,
+                    message: format!("self-gravity is 3D only, not {D}D"),
+                })
+            }
+            Some(_) => Some(SelfGravity::new::<K>(n)),
         };
         let space = Space::from_domain(&ic.domain);
         let mut x: Vec<[f64; D]> = p.x.iter().map(truncate).collect();
@@ -163,6 +188,7 @@ impl<const D: usize, K: Kernel, const MHD: bool> Engine<D, K, MHD> {
             mag,
             active: vec![true; n],
             blocks: None,
+            grav,
             dt_own: if params.block {
                 vec![0.0; n]
             } else {

@@ -1,5 +1,6 @@
 //! Exact and similarity solutions.
 
+pub mod collapse;
 pub mod euler_grid;
 pub mod riemann;
 pub mod rt_mode;
