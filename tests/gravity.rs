@@ -4,7 +4,7 @@
 
 mod runs;
 
-use runs::{config, run_in};
+use runs::{config, run_in, StopAfter};
 use spmhd::driver::{self, Outcome, Start};
 use spmhd::engine::gravity::{Params, SelfGravity};
 use spmhd::engine::kernel::M4;
@@ -123,15 +123,6 @@ fn check_bits(scene: &str, sets: &[&str]) {
     );
     run_in(&c, one.path(), 1);
     run_in(&c, two.path(), 2);
-    struct StopAfter(u32);
-    impl driver::Observer for StopAfter {
-        fn event(&mut self, e: driver::Event) -> driver::Flow {
-            match e {
-                driver::Event::Snapshot(s) if s.index >= self.0 => driver::Flow::Stop,
-                _ => driver::Flow::Continue,
-            }
-        }
-    }
     let stopped = driver::run(&c, part.path(), Start::Fresh, &mut StopAfter(2)).unwrap();
     assert!(matches!(stopped, Outcome::Stopped { .. }), "{stopped:?}");
     let resumed = driver::run(&c, part.path(), Start::Resume, &mut ()).unwrap();

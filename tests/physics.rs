@@ -5,7 +5,7 @@ use std::path::Path;
 
 mod runs;
 
-use runs::{config, run_in};
+use runs::{config, run_in, StopAfter};
 use spmhd::driver::{self, Outcome, Start, Summary};
 use spmhd::io::folder;
 use spmhd::io::snapshot::{read_snapshot, sha256_file, Column};
@@ -84,15 +84,6 @@ fn check_restart(scene: &str, sets: &[&str]) {
     run_in(&c, whole.path(), 2);
 
     // Stop after the second snapshot, then resume in the same folder.
-    struct StopAfter(u32);
-    impl driver::Observer for StopAfter {
-        fn event(&mut self, e: driver::Event) -> driver::Flow {
-            match e {
-                driver::Event::Snapshot(s) if s.index >= self.0 => driver::Flow::Stop,
-                _ => driver::Flow::Continue,
-            }
-        }
-    }
     let part = tempfile::tempdir().unwrap();
     let stopped = driver::run(&c, part.path(), Start::Fresh, &mut StopAfter(2)).unwrap();
     assert!(matches!(stopped, Outcome::Stopped { .. }), "{stopped:?}");

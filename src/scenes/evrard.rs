@@ -80,15 +80,11 @@ impl Scene for Evrard {
         sphere::ball_count(config.resolution as u64)
     }
     fn validate(&self, config: &RunConfig) -> Result<(), SpecError> {
-        super::require_adiabatic(config, "the collapse is adiabatic (gamma 5/3)")?;
-        if config.gravity.is_none() {
-            return Err(SpecError::new(
-                "unsupported",
-                "gravity.self",
-                "the collapse is driven by the sphere's own gravity",
-            ));
-        }
-        Ok(())
+        sphere::validate(
+            config,
+            "the collapse is adiabatic (gamma 5/3)",
+            "the collapse is driven by the sphere's own gravity",
+        )
     }
 
     fn setup(&self, config: &RunConfig) -> InitialConditions {

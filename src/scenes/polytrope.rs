@@ -113,15 +113,11 @@ impl Scene for Polytrope {
         sphere::ball_count(config.resolution as u64)
     }
     fn validate(&self, config: &RunConfig) -> Result<(), SpecError> {
-        super::require_adiabatic(config, "the polytrope's pressure is K rho^2 (gamma 2)")?;
-        if config.gravity.is_none() {
-            return Err(SpecError::new(
-                "unsupported",
-                "gravity.self",
-                "the polytrope is held together by its own gravity",
-            ));
-        }
-        Ok(())
+        sphere::validate(
+            config,
+            "the polytrope's pressure is K rho^2 (gamma 2)",
+            "the polytrope is held together by its own gravity",
+        )
     }
 
     fn setup(&self, config: &RunConfig) -> InitialConditions {

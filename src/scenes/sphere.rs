@@ -8,6 +8,17 @@
 
 use super::stretch::invert_cumulative;
 use crate::engine::state::{Domain, ParticleState};
+use crate::spec::{RunConfig, SpecError};
+
+/// A gravitating sphere's checks: an adiabatic gas (`adiabatic`, why) and its own
+/// gravity on (`held`, why).
+pub fn validate(config: &RunConfig, adiabatic: &str, held: &str) -> Result<(), SpecError> {
+    super::require_adiabatic(config, adiabatic)?;
+    if config.gravity.is_none() {
+        return Err(SpecError::new("unsupported", "gravity.self", held));
+    }
+    Ok(())
+}
 
 /// Beyond this many lattice points a side the ball's count is estimated (it is only
 /// compared with the particle limit then, which it exceeds many times over).

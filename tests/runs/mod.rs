@@ -36,3 +36,15 @@ pub fn run_in(config: &RunConfig, dir: &Path, threads: usize) -> Summary {
         other => panic!("run did not finish: {other:?}"),
     }
 }
+
+/// An observer that stops a run once snapshot `.0` is out (to resume it after).
+pub struct StopAfter(pub u32);
+
+impl driver::Observer for StopAfter {
+    fn event(&mut self, e: driver::Event) -> driver::Flow {
+        match e {
+            driver::Event::Snapshot(s) if s.index >= self.0 => driver::Flow::Stop,
+            _ => driver::Flow::Continue,
+        }
+    }
+}

@@ -40,6 +40,12 @@ pub fn particle(r: &[f64; 3], a: &Source, b: &Source, soft: &Softening) -> ([f64
         return ([0.0; 3], b.m * phi);
     }
     let d = r2.sqrt();
+    let support = soft.radius() * a.h.max(b.h);
+    if r2 >= support * support {
+        // Beyond both supports: Newtonian, and no correction (dW/dr = 0).
+        let w = -b.m / (r2 * d);
+        return ([w * r[0], w * r[1], w * r[2]], -b.m / d);
+    }
     let (ka, kb) = (soft.at(d, a.h), soft.at(d, b.h));
     let w = -b.m * (0.5 * (ka.force + kb.force) + 0.5 * (a.xi * ka.dw_dr + b.xi * kb.dw_dr) / d);
     (

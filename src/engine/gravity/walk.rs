@@ -185,39 +185,18 @@ pub fn accelerations(
             if !active[a] {
                 continue;
             }
-            let src_a = Source {
-                m: p.m[a],
-                h: p.h[a],
-                xi: xi[a],
-            };
-            let (mut acc, mut phi) = ([0.0; 3], 0.0);
+            let mut sum = ([0.0; 3], 0.0);
             for &id in &near {
                 let node = &tree.nodes[id as usize];
-                for &b in &tree.order[node.start as usize..node.end as usize] {
-                    let b = b as usize;
-                    let r = std::array::from_fn(|k| p.x[a][k] - p.x[b][k]);
-                    let src_b = Source {
-                        m: p.m[b],
-                        h: p.h[b],
-                        xi: xi[b],
-                    };
-                    let (da, dphi) = pair::particle(&r, &src_a, &src_b, soft);
-                    for k in 0..3 {
-                        acc[k] += da[k];
-                    }
-                    phi += dphi;
-                }
+                let ids = &tree.order[node.start as usize..node.end as usize];
+                add_particles(&mut sum, a, ids.iter().map(|&b| b as usize), p, xi, soft);
             }
             for &id in &far {
                 let node = &tree.nodes[id as usize];
                 let r = std::array::from_fn(|k| p.x[a][k] - node.com[k]);
-                let (da, dphi) = pair::multipole(&r, node);
-                for k in 0..3 {
-                    acc[k] += da[k];
-                }
-                phi += dphi;
+                add(&mut sum, pair::multipole(&r, node));
             }
-            *row = (acc, phi);
+            *row = sum;
         }
     });
 }
@@ -226,25 +205,38 @@ pub fn accelerations(
 /// the tree's accuracy, and of the pass's momentum conservation).
 pub fn direct(soft: &Softening, p: &Particles, xi: &[f64], dest: &mut [Pull]) {
     dest.par_iter_mut().enumerate().for_each(|(a, out)| {
-        let src_a = Source {
-            m: p.m[a],
-            h: p.h[a],
-            xi: xi[a],
-        };
-        let (mut acc, mut phi) = ([0.0; 3], 0.0);
-        for b in 0..p.x.len() {
-            let r = std::array::from_fn(|k| p.x[a][k] - p.x[b][k]);
-            let src_b = Source {
-                m: p.m[b],
-                h: p.h[b],
-                xi: xi[b],
-            };
-            let (da, dphi) = pair::particle(&r, &src_a, &src_b, soft);
-            for k in 0..3 {
-                acc[k] += da[k];
-            }
-            phi += dphi;
-        }
-        *out = (acc, phi);
+        *out = ([0.0; 3], 0.0);
+        add_particles(out, a, 0..p.x.len(), p, xi, soft);
     });
+}
+
+fn add(sum: &mut Pull, (da, dphi): Pull) {
+    for k in 0..3 {
+        sum.0[k] += da[k];
+    }
+    sum.1 += dphi;
+}
+
+fn source(p: &Particles, xi: &[f64], i: usize) -> Source {
+    Source {
+        m: p.m[i],
+        h: p.h[i],
+        xi: xi[i],
+    }
+}
+
+/// Adds the pulls of the particles `sources`, in their order, on particle a to `sum`.
+fn add_particles(
+    sum: &mut Pull,
+    a: usize,
+    sources: impl Iterator<Item = usize>,
+    p: &Particles,
+    xi: &[f64],
+    soft: &Softening,
+) {
+    let src_a = source(p, xi, a);
+    for b in sources {
+        let r = std::array::from_fn(|k| p.x[a][k] - p.x[b][k]);
+        add(sum, pair::particle(&r, &src_a, &source(p, xi, b), soft));
+    }
 }
