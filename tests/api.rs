@@ -129,6 +129,16 @@ async fn every_bad_input_is_rejected_with_its_field_and_nothing_is_queued() {
         (json!({"scene": "sod", "resolution": -5}), bad, "resolution"),
         (json!({"scene": "sod", "dim": 4}), unprocessable, "dim"),
         (
+            json!({"scene": "sedov", "dim": 3, "gravity": {"self": true}}),
+            unprocessable,
+            "gravity",
+        ),
+        (
+            json!({"scene": "polytrope", "gravity": {"theta": 2.0}}),
+            unprocessable,
+            "gravity.theta",
+        ),
+        (
             json!({"scene": "sod", "mhd": {"cleaning": true}}),
             unprocessable,
             "mhd",
