@@ -16,10 +16,12 @@ pub mod density;
 pub mod eos;
 pub mod external;
 pub mod forces;
+pub mod gravity;
 pub mod kernel;
 pub mod magnetic;
 pub mod neighbours;
 pub mod order;
+pub mod poly;
 pub mod pool;
 pub mod sim;
 pub mod simd;
@@ -92,6 +94,11 @@ pub fn params(config: &RunConfig) -> Params {
         external: config.external.map(|e| external::Field {
             uniform: e.uniform.unwrap_or([0.0; 3]),
             point_mass: e.point_mass,
+        }),
+        gravity: config.gravity.map(|g| gravity::Params {
+            g: g.g,
+            theta: g.theta,
+            timestep_factor: g.timestep_factor,
         }),
     }
 }

@@ -14,9 +14,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::scenes;
 
+mod gravity;
 mod resolve;
 mod start;
 
+pub use gravity::{Gravity, GravitySpec};
 pub use resolve::{snapshot_count, DEFAULT_COURANT, DEFAULT_FORCE_FACTOR, DEFAULT_H_TOLERANCE};
 pub use start::{
     BoundariesSpec, External, FoundIc, IcSource, InitialConditionsSpec, PointMass, CUSTOM,
@@ -117,6 +119,9 @@ pub struct RunSpec {
     /// External forces: scene `custom` only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub external: Option<External>,
+    /// Self-gravity (`gravity`): the gravitating scenes and `custom`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<GravitySpec>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -245,6 +250,8 @@ pub struct RunConfig {
     pub boundaries: Option<BoundariesSpec>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub external: Option<External>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<Gravity>,
 }
 
 /// Limits a deployment sets on what a run may ask for.

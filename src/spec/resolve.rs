@@ -5,7 +5,8 @@
 
 use std::collections::BTreeMap;
 
-use super::start::{self, FoundIc, Start};
+use super::gravity::{self, Gravity};
+use super::start::{self, FoundIc, Start, CUSTOM};
 use super::{
     bounds, default_hfact, BoundariesSpec, Conductivity, ConductivitySpec, Eos, EosKind, EosSpec,
     KernelKind, Limits, Mhd, MhdSpec, Resistivity, RunConfig, RunSpec, SceneDefaults, SpecError,
@@ -76,6 +77,7 @@ impl RunSpec {
             snapshot_interval,
             params: self.resolve_params(scene)?,
             external,
+            gravity: self.resolve_gravity(scene, dim, &start)?,
             initial_conditions: start.source,
             boundaries: start.boundaries.map(BoundariesSpec::from_axes),
         };
@@ -215,6 +217,31 @@ impl RunSpec {
             ));
         }
         Ok((courant, force_factor, h_tolerance))
+    }
+
+    /// `gravity`, for the gravitating scenes and `custom` (whose boundaries are the
+    /// file's; the gravitating scenes are open by construction).
+    fn resolve_gravity(
+        &self,
+        scene: &dyn Scene,
+        dim: u8,
+        start: &Start,
+    ) -> Result<Option<Gravity>, SpecError> {
+        let custom = self.scene == CUSTOM;
+        gravity::resolve(
+            self.gravity.as_ref(),
+            &gravity::Context {
+                scene: &self.scene,
+                scene_gravitates: scene.gravity(),
+                custom,
+                dim,
+                periodic: if custom {
+                    start.periodic(dim)
+                } else {
+                    [false; 3]
+                },
+            },
+        )
     }
 
     /// The scene's parameters, its defaults overridden by `params`: names it declares,
