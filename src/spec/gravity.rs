@@ -104,9 +104,9 @@ pub(super) fn resolve(
         ));
     }
     let g = s.g.unwrap_or(1.0);
-    super::positive("gravity.G", g)?;
+    super::resolve::positive("gravity.G", g)?;
     let timestep_factor = s.timestep_factor.unwrap_or(TIMESTEP_FACTOR_DEFAULT);
-    super::at_least(
+    super::resolve::at_least(
         "gravity.timestep_factor",
         timestep_factor,
         super::bounds::FACTOR_MIN,

@@ -339,7 +339,7 @@ fn within(field: &str, value: f64, (lo, hi): (f64, f64)) -> Result<(), SpecError
 }
 
 /// `value` finite and at least `lo`.
-fn at_least(field: &str, value: f64, lo: f64) -> Result<(), SpecError> {
+pub(super) fn at_least(field: &str, value: f64, lo: f64) -> Result<(), SpecError> {
     if value.is_finite() && value >= lo {
         Ok(())
     } else {
