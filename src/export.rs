@@ -569,7 +569,7 @@ mod tests {
                 origin: [-0.5, 0.0, 0.0],
                 scene: "orszag_tang".into(),
                 step: 3,
-                periodic: true,
+                periodic: [true; 3],
                 specification: r#"{"scene":"orszag_tang","dim":2,"kernel":"m6","hfact":1.0,
                     "eos":{"type":"adiabatic","gamma":1.6666666666666667},
                     "viscosity":{"switch":"cullen_dehnen","alpha_max":1.0,"alpha_min":0.05,"beta":2.0},

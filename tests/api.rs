@@ -546,7 +546,7 @@ async fn place_real_snapshot(app: &App, id: &str, mass_3: f64) -> String {
             origin: [0.0; 3],
             scene: "sod".into(),
             step: 1,
-            periodic: false,
+            periodic: [false; 3],
             specification: r#"{"hfact":1.2,"kernel":"m4","eos":{"type":"adiabatic","gamma":1.4}}"#
                 .into(),
             code_name: "spmhd".into(),
@@ -1589,7 +1589,7 @@ fn ic_file(spoil: impl FnOnce(&mut SnapshotHeader, &mut Vec<Column>)) -> Vec<u8>
         origin: [0.0; 3],
         scene: "test".into(),
         step: 0,
-        periodic: true,
+        periodic: [true; 3],
         specification: String::new(),
         code_name: "test".into(),
         code_version: String::new(),

@@ -62,7 +62,7 @@ fn snapshot(rows: usize) -> Snapshot {
             origin: [0.0; 3],
             scene: "sod".into(),
             step: 17,
-            periodic: false,
+            periodic: [false; 3],
             specification: r#"{"scene":"sod","dim":3,"resolution":64}"#.into(),
             code_name: spmhd::CODE_NAME.into(),
             code_version: spmhd::CODE_VERSION.into(),

@@ -175,7 +175,7 @@ fn write_ic(path: &Path, dim: i32, box_size: [f64; 3], origin: [f64; 3], columns
         origin,
         scene: "test".into(),
         step: 0,
-        periodic: false,
+        periodic: [false; 3],
         specification: String::new(),
         code_name: "test".into(),
         code_version: String::new(),

@@ -182,7 +182,22 @@ fn renders_agree_with_sarracen_to_a_percent() {
             args.extend(["--pixels", "128"]);
         }
         let mut grid = render(snap, &args, &d.join(format!("{name}.png")), &values);
+        // The periodic axes, by sarracen's column name, with the box's extent along
+        // them: compare.py gives sarracen the periodic images that spmhd draws.
+        let header = spmhd::io::snapshot::read_snapshot(snap)
+            .expect("the snapshot reads")
+            .header;
+        let periodic: serde_json::Map<String, Value> = ["x", "y", "z"]
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| header.periodic[k])
+            .map(|(k, c)| {
+                let lo = header.origin[k];
+                (c.to_string(), json!([lo, lo + header.box_size[k]]))
+            })
+            .collect();
         let g = grid.as_object_mut().expect("object");
+        g.insert("periodic".into(), Value::Object(periodic));
         for (k, v) in [
             ("name", json!(name)),
             ("dump", json!(path(dump))),

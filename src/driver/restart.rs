@@ -88,7 +88,7 @@ pub fn to_snapshot(config: &RunConfig, scene: &dyn Scene, run: &Progress) -> Sna
             origin: run.origin,
             scene: scene.name().to_string(),
             step: clock.step,
-            periodic: (0..config.dim as usize).all(|k| run.domain.periodic[k]),
+            periodic: std::array::from_fn(|k| k < config.dim as usize && run.domain.periodic[k]),
             specification: serde_json::to_string(config).unwrap_or_default(),
             code_name: crate::CODE_NAME.to_string(),
             code_version: crate::CODE_VERSION.to_string(),

@@ -40,10 +40,11 @@ pub struct SnapshotHeader {
     pub origin: [f64; 3],
     pub scene: String,
     pub step: u64,
-    /// Whether every axis of the run is periodic (`/Parameters`
-    /// `InitialConditions:periodic`, SWIFT's one flag for all axes; false when a file
-    /// has none).
-    pub periodic: bool,
+    /// Which axes of the run are periodic (`/Header` `PeriodicAxes`, 1 or 0 per axis).
+    /// SWIFT's one flag for all axes, `/Parameters` `InitialConditions:periodic`, is
+    /// written as whether all of the dimension's axes are; a file without `PeriodicAxes`
+    /// takes that flag for each of its axes (none where it has neither).
+    pub periodic: [bool; 3],
     /// The resolved run specification, as JSON (`/Parameters` attribute `Specification`).
     pub specification: String,
     /// `/Code`: name, version, git revision.
@@ -343,7 +344,7 @@ fn build_file(snap: &Snapshot) -> FileBuilder {
     add_units(&mut fb, "InternalCodeUnits");
     add_attr_group(&mut fb, "Parameters", |g| {
         g.set_attr("Specification", AttrValue::String(h.specification.clone()));
-        g.set_attr(PERIODIC, AttrValue::I32(i32::from(h.periodic)));
+        g.set_attr(PERIODIC, AttrValue::I32(i32::from(h.all_periodic())));
     });
     add_swift_groups(&mut fb);
     add_attr_group(&mut fb, "Code", |g| {
@@ -384,6 +385,8 @@ fn add_header(fb: &mut FileBuilder, h: &SnapshotHeader) {
         g.set_attr("NumFilesPerSnapshot", AttrValue::I32Array(vec![1]));
         g.set_attr("BoxSize", AttrValue::F64Array(h.box_size.to_vec()));
         g.set_attr("Origin", AttrValue::F64Array(h.origin.to_vec()));
+        let periodic = h.periodic.map(i32::from).to_vec();
+        g.set_attr(PERIODIC_AXES, AttrValue::I32Array(periodic));
         g.set_attr("Scene", AttrValue::String(h.scene.clone()));
         g.set_attr("Step", AttrValue::U64Array(vec![h.step]));
         g.set_attr("Code", AttrValue::AsciiString("SWIFT".into()));
@@ -399,6 +402,16 @@ fn add_header(fb: &mut FileBuilder, h: &SnapshotHeader) {
 
 /// `/Parameters` attribute of SWIFT's periodic flag, which yt reads for every axis.
 const PERIODIC: &str = "InitialConditions:periodic";
+/// `/Header` attribute of the periodic axes, one flag each.
+const PERIODIC_AXES: &str = "PeriodicAxes";
+
+impl SnapshotHeader {
+    /// Whether every axis of the dimension is periodic (SWIFT's one flag).
+    pub fn all_periodic(&self) -> bool {
+        let dim = usize::try_from(self.dimension).unwrap_or(0).min(3);
+        dim > 0 && self.periodic[..dim].iter().all(|&p| p)
+    }
+}
 
 /// The groups by which yt (`Policy`, `HydroScheme`, `SubgridScheme`) and pynbody
 /// (`Policy`, `Cosmology`) tell a SWIFT snapshot from a GADGET one, saying that the run is
@@ -541,17 +554,29 @@ fn read_header(path: &Path, file: &hdf5_pure::File) -> Result<SnapshotHeader, Io
         },
         scene: header.string("Scene")?,
         step: header.u64("Step")?,
-        // Absent from snapshots written before the SWIFT readers' metadata.
-        periodic: match parameters.map.contains_key(PERIODIC) {
-            true => parameters.i32(PERIODIC)? != 0,
-            false => false,
-        },
+        periodic: read_periodic(&header, &parameters)?,
         specification: parameters.string("Specification")?,
         code_name: code.string("Code")?,
         code_version: code.string("Version")?,
         git_revision: code.string("GitRevision")?,
         restart: restart.all_f64()?,
     })
+}
+
+/// The periodic axes: `PeriodicAxes`, else SWIFT's one flag for each of the dimension's
+/// axes (absent from snapshots written before the SWIFT readers' metadata: none).
+fn read_periodic(header: &Attrs, parameters: &Attrs) -> Result<[bool; 3], IoError> {
+    if header.map.contains_key(PERIODIC_AXES) {
+        let flags = header
+            .get(PERIODIC_AXES)?
+            .to_i64s()
+            .filter(|f| f.len() == 3)
+            .ok_or_else(|| header.bad(PERIODIC_AXES, "not 3 integer flags"))?;
+        return Ok(std::array::from_fn(|k| flags[k] != 0));
+    }
+    let all = parameters.map.contains_key(PERIODIC) && parameters.i32(PERIODIC)? != 0;
+    let dim = usize::try_from(header.i32("Dimension")?).unwrap_or(0);
+    Ok(std::array::from_fn(|k| all && k < dim))
 }
 
 /// The attributes of one group, with typed getters whose errors name the group and key.
@@ -764,7 +789,7 @@ mod tests {
             origin: [-0.5, 0.0, 0.25],
             scene: "sod".into(),
             step: 42,
-            periodic: false,
+            periodic: [false; 3],
             specification: r#"{"scene":"sod","dim":3}"#.into(),
             code_name: "spmhd".into(),
             code_version: "0.1.0".into(),
@@ -855,9 +880,12 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("snapshot_0000.h5");
         let mut snap = random_snapshot(10, 2);
-        snap.header.periodic = true;
+        (snap.header.dimension, snap.header.periodic) = (2, [true, true, false]);
         write_snapshot(&path, &snap).unwrap();
-        assert!(read_snapshot(&path).unwrap().header.periodic);
+        let read = read_snapshot(&path).unwrap().header;
+        assert_eq!(read.periodic, [true, true, false]);
+        // The 2D snapshot is periodic on both its axes: SWIFT's flag is set.
+        assert!(read.all_periodic());
         let file = hdf5_pure::File::open(&path).unwrap();
         let attrs = |group: &str| file.group(group).unwrap().attrs().unwrap();
         assert_eq!(attrs("Header")["Code"].as_str(), Some("SWIFT"));

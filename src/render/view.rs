@@ -1,6 +1,6 @@
 //! Where the particles fall in a picture: the plane of the two axes across the line of
 //! sight, its pixels over the box, the slice plane through the box's middle, and the
-//! periodic images of particles near the faces of a box that is periodic on every axis.
+//! periodic images of particles near the faces of a box along its periodic axes.
 //!
 //! **Depends on**: `grid`. **Never touches**: files, kernels.
 
@@ -43,7 +43,8 @@ pub struct Particles<'a> {
     pub radius: f64,
     pub origin: [f64; 3],
     pub box_size: [f64; 3],
-    pub periodic: bool,
+    /// Which axes are periodic.
+    pub periodic: [bool; 3],
 }
 
 impl Particles<'_> {
@@ -76,7 +77,7 @@ impl Particles<'_> {
     /// The minimum image of a separation along axis `k` of a periodic box.
     fn wrap(&self, k: usize, d: f64) -> f64 {
         let l = self.box_size[k];
-        if self.periodic && l > 0.0 {
+        if self.periodic[k] && l > 0.0 {
             d - l * (d / l).round()
         } else {
             d
@@ -88,7 +89,7 @@ impl Particles<'_> {
     fn images(&self, k: usize, x: f64, reach: f64) -> Vec<f64> {
         let (lo, l) = (self.origin[k], self.box_size[k]);
         let mut shifts = vec![0.0];
-        if self.periodic && l > 0.0 {
+        if self.periodic[k] && l > 0.0 {
             if x - lo < reach {
                 shifts.push(l);
             }
@@ -124,7 +125,7 @@ mod tests {
             radius: 2.0,
             origin: [0.0; 3],
             box_size: [1.0; 3],
-            periodic: true,
+            periodic: [true; 3],
         };
         let along_z = p.splats(2, false);
         // The first particle is near x = 0 (an image at x + 1) and near z = 1, which a
@@ -139,14 +140,15 @@ mod tests {
             .any(|s| (s.x - 1.05).abs() < 1e-12 && (s.y + 0.02).abs() < 1e-12));
         // A slice along y lies at y = 0.5, where both particles are.
         assert!(along_y.iter().all(|s| s.dz.abs() < 1e-12));
-        assert_eq!(
-            Particles {
-                periodic: false,
-                ..p
-            }
-            .splats(1, true)
-            .len(),
-            2
-        );
+        let with = |periodic: [bool; 3]| Particles {
+            periodic,
+            weights: p.weights.clone(),
+            ..p
+        };
+        assert_eq!(with([false; 3]).splats(1, true).len(), 2);
+        // Open along x (a tube periodic across it): only the image across z = 1.
+        let tube = with([false, true, true]).splats(1, true);
+        assert_eq!(tube.len(), 3);
+        assert!(tube.iter().all(|s| (s.x - 1.05).abs() > 1e-12));
     }
 }

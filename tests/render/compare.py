@@ -8,6 +8,8 @@ CASES.json is a list of objects: name, dump, values (the .npy), kind ("projectio
 ylim, x and y (the picture's axes, sarracen's column names), z_slice (slices).
 sarracen's exact pixel integration (Petkova, Laibe & Bonnell 2018; `exact=True`) is
 used for projections and 2D runs; its cross-sections take the kernel at pixel centres.
+periodic maps sarracen's column of each periodic axis to its [lo, hi]: sarracen draws no
+periodic images, so they are added to its particles first.
 Prints one JSON object: per case, over the pixels where sarracen's value is above
 SIGNIFICANT times its largest, the median, 99th percentile and largest relative
 difference, and the count of those pixels. Exit 3: sarracen/numpy not importable.
@@ -28,10 +30,30 @@ except ImportError as err:  # pragma: no cover - depends on the environment
 SIGNIFICANT = 0.01
 
 
+def with_periodic_images(sdf, periodic):
+    """The particles and their images across each periodic face within a kernel's
+    reach (2h for the cubic spline): the particles spmhd's picture of a periodic axis
+    sums over. `periodic` maps a column to its [lo, hi]."""
+    import pandas as pd
+    for column, (lo, hi) in periodic.items():
+        length = hi - lo
+        near_lo = sdf[sdf[column] - lo < 2.0 * sdf["h"]].copy()
+        near_hi = sdf[hi - sdf[column] < 2.0 * sdf["h"]].copy()
+        near_lo[column] += length
+        near_hi[column] -= length
+        sdf = sarracen.SarracenDataFrame(pd.concat([sdf, near_lo, near_hi]), params=sdf.params)
+    return sdf
+
+
 def sarracen_grid(case):
     sdf = sarracen.read_phantom(case["dump"])
     if isinstance(sdf, list):
         sdf = sdf[0]
+    # Not along the line of sight of a projection, which integrates over the box
+    # already: an image there would add a particle's column twice.
+    periodic = {c: span for c, span in case.get("periodic", {}).items()
+                if not (case["kind"] == "projection" and c == case["z"])}
+    sdf = with_periodic_images(sdf, periodic)
     common = dict(
         x=case["x"], y=case["y"], kernel=CubicSplineKernel(),
         x_pixels=case["nx"], y_pixels=case["ny"],
