@@ -258,6 +258,25 @@ mod tests {
     use crate::engine::kernel::{WendlandC4, M4};
     use crate::engine::neighbours::{Search, Tree};
 
+    /// The force pass over `input`, with its largest h, and the magnetic inputs `mhd`.
+    fn pass_over<'a, const D: usize>(
+        space: &'a Space<D>,
+        lists: &'a Lists<D>,
+        input: &'a [ForceIn<D>],
+        diss: &'a Dissipation,
+        mhd: MhdPass<'a>,
+    ) -> Pass<'a, D> {
+        let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
+        Pass {
+            space,
+            hmax,
+            lists,
+            input,
+            diss,
+            mhd,
+        }
+    }
+
     /// The geometry of the pair (a, b) and whether it interacts, one pair at a time.
     fn pair_of<const D: usize, K: Kernel>(
         space: &Space<D>,
@@ -317,18 +336,18 @@ mod tests {
         fixed[3] = true;
         let active = vec![true; n];
         let mut out = vec![ForceOut::<D>::default(); n];
-        let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
-        let pass = Pass {
-            space: &space,
-            hmax,
-            lists: &lists,
-            input: &input,
-            diss: &diss,
-            mhd: MhdPass {
+        let no_field = MhdParams::default();
+        let pass = pass_over(
+            &space,
+            &lists,
+            &input,
+            &diss,
+            MhdPass {
                 input: &[],
-                params: &MhdParams::default(),
+                params: &no_field,
             },
-        };
+        );
+        let hmax = pass.hmax;
         compute::<D, K, true, false>(&pass, &fixed, &active, &mut out, &mut [], &Pool::default());
         let bits = |o: &ForceOut<D>| (o.a.map(f64::to_bits), o.du_dt.to_bits(), o.v_sig.to_bits());
         let mut scratch = Scratch::default();
@@ -445,18 +464,16 @@ mod tests {
             beta: 2.0,
             alpha_u: 0.0,
         };
-        let hmax = input.iter().map(|p| p.h).fold(0.0, f64::max);
-        let pass = Pass {
-            space: &space,
-            hmax,
-            lists: &lists,
-            input: &input,
-            diss: &diss,
-            mhd: MhdPass {
+        let pass = pass_over(
+            &space,
+            &lists,
+            &input,
+            &diss,
+            MhdPass {
                 input: &field,
                 params: &params,
             },
-        };
+        );
         let (fixed, active) = (vec![false; n], vec![true; n]);
         let mut out = vec![ForceOut::<D>::default(); n];
         let mut mout = vec![MhdOut::default(); n];
